@@ -1,0 +1,195 @@
+// Single-shot reconstruction, paper sections 4.1-4.3: laser photo -> labelled lines -> 3D
+// samples -> cleaned, hole-filled, textured mesh. Every stage is a function with typed input
+// and output so tests, the CLI, GUI overlays and benchmarks can call it alone.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "lasersnap/core/mesh.h"
+#include "lasersnap/core/progress.h"
+#include "lasersnap/core/rig.h"
+
+namespace lasersnap {
+
+// ---------------------------------------------------------------- 4.1 line extraction
+struct LineExtractionOptions {
+  int laser_channel = 2;          // BGR index: 2 = red (the paper), 1 = green lasers
+  int gaussian_kernel_px = 3;     // the paper's 3-pixel Gaussian
+  // Intensity threshold (0-255) of the peak test; unset = estimated from the image.
+  std::optional<double> threshold;
+  // Minimum opposite-sign slope on each side of a peak, in grey levels per pixel.
+  double slope_threshold = 1.0;
+  // Reject bright things that are not laser lines: a peak whose half-maximum width across the
+  // line exceeds this many pixels, or where the other channels are as bright (white light).
+  double max_line_width_px = 6.0;
+  double max_other_channel_ratio = 0.85;
+  void Check() const;  // throws Error(kUsage) for nonsense values
+};
+
+// One peak of a laser line in one image column (lines are quasi-horizontal).
+struct LinePeak {
+  int u = 0;               // column, pixels
+  float v = 0.f;           // sub-pixel row of the line centre, pixels
+  float intensity = 0.f;   // smoothed laser-channel value at the peak, 0-255
+  float width_px = 0.f;    // full width at half maximum across the line
+};
+
+struct LinePeaks {
+  cv::Size image_size;
+  double threshold_used = 0.0;
+  // peaks[u] holds the peaks of column u sorted by v (top first).
+  std::vector<std::vector<LinePeak>> columns;
+  size_t Count() const;
+};
+
+// Extracts the laser-line peaks of a (rotated, rig-sized) laser photo, CV_8UC3 BGR.
+LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options);
+
+// Estimates the peak threshold from the laser channel (the paper wishes for it, 4.1).
+double EstimatePeakThreshold(const cv::Mat& laser_channel_smoothed);
+
+// ---------------------------------------------------------------- 4.2 segments and labels
+struct Segment {
+  // Peaks of adjacent columns, one per column, u strictly increasing.
+  std::vector<LinePeak> peaks;
+  int line_id = -1;  // 0 = top-most line; -1 = unlabelled (dropped)
+  int first_u() const { return peaks.front().u; }
+  int last_u() const { return peaks.back().u; }
+};
+
+struct SegmentOptions {
+  double max_row_jump_px = 1.5;  // adjacent-column peaks closer than this join a segment
+  int min_segment_length_px = 4;  // shorter runs are noise
+  void Check() const;
+};
+
+std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options);
+
+struct LabelOptions {
+  // Segments the labeller cannot place with confidence are dropped, not guessed.
+  int min_island_length_px = 8;
+  void Check() const;
+};
+
+struct Labelling {
+  int reference_column = -1;
+  int num_lines_in_rig = 0;
+  // segment index -> line id; every segment has an entry, -1 = dropped.
+  std::vector<int> segment_line_id;
+  int num_labelled_segments = 0;
+  int num_dropped_segments = 0;
+};
+
+// The skeleton algorithm of 4.2 plus global consistency (lines never cross, order along each
+// column, smooth spacing). Throws Error(kNothingToReconstruct) when no lines exist or the
+// top-most line cannot be found. Writes line ids into `segments`.
+Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options);
+
+// ---------------------------------------------------------------- 3.1 triangulation
+struct Sample3D {
+  cv::Vec3f point_in_cam_mm;
+  cv::Vec2f pixel;      // distorted image position (u, v) in the laser photo
+  int line_id = -1;
+  int segment = -1;     // index into the segments, -1 for filled samples
+  bool filled = false;  // created by hole filling (4.3.1)
+};
+
+struct TriangulationOptions {
+  int sample_step_px = 1;  // keep every n-th column of each segment (paper: 50)
+  double min_depth_mm = 50.0;
+  double max_depth_mm = 5000.0;
+  void Check() const;
+};
+
+// Eq. (1)-(3) with lens undistortion; samples outside [min, max] depth are dropped.
+std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
+                                          const TriangulationOptions& options);
+
+// ---------------------------------------------------------------- 4.3 cleanup + 4.3.1 holes
+struct CleanupOptions {
+  double skinny_min_angle_deg = 6.0;  // a triangle with an angle below this is skinny
+  int max_passes = 3;
+  // Triangles spanning a depth jump or a long gap are not meshed.
+  double max_edge_mm = 12.0;
+  double max_depth_jump_ratio = 0.04;  // |dZ| / Z across one edge
+  void Check() const;
+};
+
+struct CleanupResult {
+  std::vector<Sample3D> kept;
+  std::vector<Sample3D> removed;  // the outliers, for the GUI overlay
+};
+
+// CGAL 2D Delaunay triangulation of the samples in the image; removes the vertex at the acute
+// angle of each skinny triangle (one vertex per triangle).
+CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options);
+
+struct HoleFillOptions {
+  bool enabled = true;
+  double max_gap_px = 60.0;     // longest gap along a line that is bridged
+  double max_gap_mm = 40.0;
+  double max_depth_step_ratio = 0.06;  // gap ends whose depths differ more are not bridged
+  void Check() const;
+};
+
+// Interpolates gaps of each line in 3D (4.3.1). Returns only the new samples.
+std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
+                                const HoleFillOptions& options);
+
+// ---------------------------------------------------------------- mesh
+struct MeshOptions {
+  double max_edge_mm = 12.0;
+  double max_depth_jump_ratio = 0.04;
+  void Check() const;
+};
+
+// Delaunay of the samples in the image plane, long/jumping triangles dropped, faces wound
+// counter-clockwise as seen from the camera; texture coordinates from projecting each vertex
+// into the texture photo with the rig's intrinsics and distortion (SPEC section 5).
+Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::Mat& texture_bgr,
+               const MeshOptions& options);
+
+// ---------------------------------------------------------------- the whole
+struct ReconstructionOptions {
+  LineExtractionOptions extraction;
+  SegmentOptions segments;
+  LabelOptions labels;
+  TriangulationOptions triangulation;
+  CleanupOptions cleanup;
+  HoleFillOptions holes;
+  MeshOptions mesh;
+  void Check() const;
+};
+
+struct ReconstructionResult {
+  LinePeaks peaks;
+  std::vector<Segment> segments;
+  Labelling labelling;
+  std::vector<Sample3D> samples;        // triangulated
+  CleanupResult cleanup;
+  std::vector<Sample3D> filled;         // hole-filling samples
+  Mesh mesh;
+  std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
+  int num_lines_found = 0;
+};
+
+// Runs all stages. laser_bgr and texture_bgr must already be rotated and rig-sized
+// (PrepareImageForRig). texture_bgr may be empty (no texture).
+ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr,
+                                 const Rig& rig, const ReconstructionOptions& options,
+                                 ProgressSink* progress = nullptr);
+
+// Later stages only, for the GUI's parameter panel: re-runs from triangulation on.
+void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr,
+                           const Rig& rig, const ReconstructionOptions& options,
+                           ProgressSink* progress = nullptr);
+
+// JSON report of SPEC section 4 (--json-report): counts and per-stage timings in ms.
+std::string ReconstructionReportJson(const ReconstructionResult& result);
+
+}  // namespace lasersnap

@@ -1,0 +1,78 @@
+// The rig model of SPEC sections 2-3: camera intrinsics plus what the rig projects.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace lasersnap {
+
+// Pinhole camera with OpenCV distortion (SPEC section 1: x right, y down, z forward, pixels).
+struct CameraIntrinsics {
+  int image_width = 0;   // pixels, after image_rotation_cw_deg is applied
+  int image_height = 0;  // pixels
+  cv::Matx33d camera_matrix = cv::Matx33d::eye();  // K, pixels
+  std::vector<double> distortion;  // k1 k2 p1 p2 [k3 ...]; empty or all zero = none
+
+  double fx() const { return camera_matrix(0, 0); }
+  double fy() const { return camera_matrix(1, 1); }
+  double cx() const { return camera_matrix(0, 2); }
+  double cy() const { return camera_matrix(1, 2); }
+  bool HasDistortion() const;
+  cv::Mat DistortionMat() const;  // 1xN CV_64F (N >= 4), zeros when none
+};
+
+// The raster generator of the paper (Figure 2): N planes through the line
+// {y = +d, z = -a} parallel to the camera x axis.
+struct RasterParams {
+  double baseline_d_mm = 0.0;   // generator sits d below the optical axis (y down)
+  double offset_a_mm = 0.0;     // source behind the optical centre along z
+  std::vector<double> elevation_angles_deg;  // top-most line first, strictly decreasing
+};
+
+// A laser plane n.X + c = 0 in the camera frame, |n| = 1, mm.
+struct LaserPlane {
+  cv::Vec3d normal_in_cam;
+  double c_mm = 0.0;
+  double SignedDistanceMm(const cv::Vec3d& point_in_cam) const {
+    return normal_in_cam.dot(point_in_cam) + c_mm;
+  }
+};
+
+// Turntable axis in the camera frame (SPEC section 3).
+struct TurntableParams {
+  cv::Vec3d axis_point_in_cam_mm;
+  cv::Vec3d axis_direction_in_cam;  // unit; positive rotation by the right-hand rule
+  double step_deg = 0.0;            // rotation between consecutive frames
+};
+
+struct Rig {
+  CameraIntrinsics camera;
+  int image_rotation_cw_deg = 0;  // 0, 90, 180 or 270; applied to every photo first
+  std::optional<RasterParams> raster;
+  std::vector<LaserPlane> laser_planes;  // single-line / two-laser rigs
+  std::optional<TurntableParams> turntable;
+  // Text of the file this rig was read from (empty for new rigs): the writer copies its
+  // unknown top-level keys so a rewrite keeps them (SPEC section 3).
+  std::string source_yaml;
+};
+
+// Throws Error(kBadInput) naming the key at fault. `what` names the file in messages.
+void ValidateRig(const Rig& rig, const std::string& what);
+
+// Rotates a photo clockwise by rotation_cw_deg (0/90/180/270), SPEC section 3.
+cv::Mat RotateImageCw(const cv::Mat& image, int rotation_cw_deg);
+
+// Applies the rig's rotation and checks the size against the rig; throws Error(kBadInput)
+// naming `what` when it differs (SPEC section 3: never rescale silently). With
+// allow_rescale the intrinsics are not touched but the image is resized to fit.
+cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::string& what,
+                           bool allow_rescale = false);
+
+// The default rig modelled on the paper's prototype (issue 2): 640x480, horizontal field of
+// view 33.6 degrees, baseline 105 mm, 60 planes whose lines stay in the image from 35 to 55 cm.
+Rig MakePrototypeRig();
+
+}  // namespace lasersnap
