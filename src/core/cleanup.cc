@@ -1,1 +1,152 @@
-// being written (issue 3)
+// Paper section 4.3: outlier removal with a 2D Delaunay triangulation of the samples; the vertex
+// at the acute angle of each skinny triangle is removed (one vertex per triangle).
+//
+// The triangulation is built in the (X, Y) plane of the camera frame, where a sample with a wrong
+// depth lands off its line (X = x Z, Y = y Z scale with Z), with X and Y divided by the sample
+// spacing along the lines and the spacing between lines, so that the triangles of a clean raster
+// are well shaped and only irregular samples make skinny ones. Before it, a median test along each
+// line removes single-sample spikes (a speckle grain that moved one centre), which a triangle
+// test alone cannot see when the spike stays near its line.
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "lasersnap/core/delaunay_2.h"
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void CleanupOptions::Check() const {
+  if (!(skinny_min_angle_deg >= 0 && skinny_min_angle_deg < 60)) ThrowUsage("skinny angle must be in [0, 60)");
+  if (max_passes < 0 || max_passes > 20) ThrowUsage("cleanup passes must be 0 to 20");
+  if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0)) ThrowUsage("mesh limits must be positive");
+  if (!(spike_threshold_mm > 0)) ThrowUsage("spike threshold must be positive");
+}
+
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Samples of each line, sorted along u.
+std::map<int, std::vector<int>> ByLine(const std::vector<Sample3D>& samples,
+                                       const std::vector<bool>& alive) {
+  std::map<int, std::vector<int>> lines;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if (alive[i]) lines[samples[i].line_id].push_back(static_cast<int>(i));
+  }
+  for (auto& [id, idx] : lines) {
+    std::sort(idx.begin(), idx.end(), [&](int a, int b) { return samples[a].pixel[0] < samples[b].pixel[0]; });
+  }
+  return lines;
+}
+
+}  // namespace
+
+CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options) {
+  options.Check();
+  const size_t n = samples.size();
+  std::vector<bool> alive(n, true);
+
+  // Spikes along each line: depth far from the median of its neighbours on the line.
+  {
+    auto lines = ByLine(samples, alive);
+    for (auto& [id, idx] : lines) {
+      const int m = static_cast<int>(idx.size());
+      for (int k = 0; k < m; ++k) {
+        std::vector<double> z;
+        const float u = samples[idx[k]].pixel[0];
+        for (int j = std::max(0, k - 3); j <= std::min(m - 1, k + 3); ++j) {
+          if (std::abs(samples[idx[j]].pixel[0] - u) <= 12.f) z.push_back(samples[idx[j]].point_in_cam_mm[2]);
+        }
+        if (z.size() < 4) continue;
+        const double dz = std::abs(samples[idx[k]].point_in_cam_mm[2] - Median(z));
+        if (dz > options.spike_threshold_mm) alive[idx[k]] = false;
+      }
+    }
+  }
+
+  // Spacing along lines and between lines, in mm, for the normalised plane.
+  double along = 1.0, across = 1.0;
+  {
+    std::vector<double> d_along, z;
+    auto lines = ByLine(samples, alive);
+    for (auto& [id, idx] : lines) {
+      for (size_t k = 0; k + 1 < idx.size(); ++k) {
+        const cv::Vec3f& a = samples[idx[k]].point_in_cam_mm;
+        const cv::Vec3f& b = samples[idx[k + 1]].point_in_cam_mm;
+        d_along.push_back(std::hypot(a[0] - b[0], a[1] - b[1]));
+        z.push_back(a[2]);
+      }
+    }
+    // Adjacent lines: the median |dY| between consecutive line ids at the same column.
+    std::map<std::pair<int, int>, float> y_at;  // (u, line) -> Y
+    for (size_t i = 0; i < n; ++i) {
+      if (alive[i]) y_at[{static_cast<int>(samples[i].pixel[0]), samples[i].line_id}] = samples[i].point_in_cam_mm[1];
+    }
+    std::vector<double> d_across;
+    for (const auto& [key, y] : y_at) {
+      auto it = y_at.find({key.first, key.second + 1});
+      if (it != y_at.end()) d_across.push_back(std::abs(it->second - y));
+    }
+    if (!d_along.empty()) along = std::max(1e-3, Median(d_along));
+    if (!d_across.empty()) across = std::max(1e-3, Median(d_across));
+  }
+
+  const double min_angle = options.skinny_min_angle_deg * CV_PI / 180.0;
+  for (int pass = 0; pass < options.max_passes; ++pass) {
+    std::vector<int> index;
+    std::vector<cv::Point2d> pts;
+    for (size_t i = 0; i < n; ++i) {
+      if (!alive[i]) continue;
+      index.push_back(static_cast<int>(i));
+      pts.emplace_back(samples[i].point_in_cam_mm[0] / along, samples[i].point_in_cam_mm[1] / across);
+    }
+    if (pts.size() < 3) break;
+    const std::vector<cv::Vec3i> faces = Delaunay2D(pts);
+    std::vector<bool> remove(pts.size(), false);
+    int removed = 0;
+    for (const cv::Vec3i& f : faces) {
+      const cv::Point2d p[3] = {pts[f[0]], pts[f[1]], pts[f[2]]};
+      double len[3];
+      bool long_edge = false;
+      for (int k = 0; k < 3; ++k) {
+        len[k] = cv::norm(p[(k + 1) % 3] - p[(k + 2) % 3]);  // edge opposite vertex k
+        // Hull slivers and bridges over gaps are not evidence of an outlier.
+        if (len[k] > 2.5) long_edge = true;
+      }
+      if (long_edge) continue;
+      int acute = -1;
+      double smallest = CV_PI;
+      for (int k = 0; k < 3; ++k) {
+        const double b = len[(k + 1) % 3], c = len[(k + 2) % 3];
+        if (b <= 0 || c <= 0) continue;
+        const double cosine = std::clamp((b * b + c * c - len[k] * len[k]) / (2 * b * c), -1.0, 1.0);
+        const double angle = std::acos(cosine);
+        if (angle < smallest) {
+          smallest = angle;
+          acute = k;
+        }
+      }
+      if (acute < 0 || smallest >= min_angle) continue;
+      // One vertex per skinny triangle: skip if this triangle already lost one.
+      if (remove[f[0]] || remove[f[1]] || remove[f[2]]) continue;
+      remove[f[acute]] = true;
+      ++removed;
+    }
+    for (size_t k = 0; k < pts.size(); ++k) {
+      if (remove[k]) alive[index[k]] = false;
+    }
+    if (removed == 0) break;
+  }
+
+  CleanupResult result;
+  for (size_t i = 0; i < n; ++i) (alive[i] ? result.kept : result.removed).push_back(samples[i]);
+  return result;
+}
+
+}  // namespace lasersnap

@@ -1,1 +1,95 @@
-// being written (issue 3)
+// Paper section 4.3.1: fill gaps of each line by interpolating it in 3D. Beyond the paper: the
+// gap length is bounded (in pixels and mm), ends whose depths differ a lot (an occlusion edge,
+// not a hole) are not bridged, and gaps that run to the edge of a line are left open (Figure 12's
+// eyebrow case: never a wild extrapolation).
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void HoleFillOptions::Check() const {
+  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0)) {
+    ThrowUsage("hole filling limits must be positive");
+  }
+}
+
+namespace {
+// Cubic Hermite between p1 and p2 with tangents (per unit t) m1, m2.
+cv::Vec3d Hermite(const cv::Vec3d& p1, const cv::Vec3d& m1, const cv::Vec3d& p2, const cv::Vec3d& m2,
+                  double t) {
+  const double t2 = t * t, t3 = t2 * t;
+  return (2 * t3 - 3 * t2 + 1) * p1 + (t3 - 2 * t2 + t) * m1 + (-2 * t3 + 3 * t2) * p2 + (t3 - t2) * m2;
+}
+}  // namespace
+
+std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
+                                const HoleFillOptions& options) {
+  options.Check();
+  std::vector<Sample3D> filled;
+  if (!options.enabled || samples.empty()) return filled;
+  std::map<int, std::vector<const Sample3D*>> lines;
+  for (const Sample3D& s : samples) lines[s.line_id].push_back(&s);
+  // The sampling step along lines: the most common u difference.
+  std::map<int, int> step_count;
+  for (auto& [id, pts] : lines) {
+    std::sort(pts.begin(), pts.end(), [](const Sample3D* a, const Sample3D* b) { return a->pixel[0] < b->pixel[0]; });
+    for (size_t k = 0; k + 1 < pts.size(); ++k) {
+      const int du = static_cast<int>(std::lround(pts[k + 1]->pixel[0] - pts[k]->pixel[0]));
+      if (du > 0 && du < 64) ++step_count[du];
+    }
+  }
+  if (step_count.empty()) return filled;
+  const int step = std::max_element(step_count.begin(), step_count.end(),
+                                    [](const auto& a, const auto& b) { return a.second < b.second; })->first;
+  std::vector<cv::Point3d> new_points;
+  std::vector<int> new_ids;
+  for (auto& [id, pts] : lines) {
+    for (size_t k = 0; k + 1 < pts.size(); ++k) {
+      const Sample3D& a = *pts[k];
+      const Sample3D& b = *pts[k + 1];
+      const double du = b.pixel[0] - a.pixel[0];
+      if (du <= 1.5 * step || du > options.max_gap_px) continue;
+      const cv::Vec3d pa(a.point_in_cam_mm), pb(b.point_in_cam_mm);
+      if (cv::norm(pb - pa) > options.max_gap_mm) continue;
+      if (std::abs(pb[2] - pa[2]) > options.max_depth_step_ratio * 0.5 * (pa[2] + pb[2])) continue;
+      // Tangents from the samples just outside the gap (per unit t over the gap), linear when
+      // a side has no neighbour.
+      cv::Vec3d ma = pb - pa, mb = pb - pa;
+      if (k > 0) {
+        const Sample3D& a0 = *pts[k - 1];
+        const double d0 = a.pixel[0] - a0.pixel[0];
+        if (d0 > 0 && d0 <= 3 * step) ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
+      }
+      if (k + 2 < pts.size()) {
+        const Sample3D& b1 = *pts[k + 2];
+        const double d1 = b1.pixel[0] - b.pixel[0];
+        if (d1 > 0 && d1 <= 3 * step) mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
+      }
+      for (double u = a.pixel[0] + step; u < b.pixel[0] - 0.5 * step; u += step) {
+        const double t = (u - a.pixel[0]) / du;
+        new_points.push_back(cv::Point3d(Hermite(pa, ma, pb, mb, t)));
+        new_ids.push_back(id);
+      }
+    }
+  }
+  const std::vector<cv::Point2d> pixels = ProjectToPixels(new_points, rig.camera);
+  filled.reserve(new_points.size());
+  for (size_t i = 0; i < new_points.size(); ++i) {
+    Sample3D s;
+    s.point_in_cam_mm = cv::Vec3f(static_cast<float>(new_points[i].x), static_cast<float>(new_points[i].y),
+                                  static_cast<float>(new_points[i].z));
+    s.pixel = cv::Vec2f(static_cast<float>(pixels[i].x), static_cast<float>(pixels[i].y));
+    s.line_id = new_ids[i];
+    s.segment = -1;
+    s.filled = true;
+    filled.push_back(s);
+  }
+  return filled;
+}
+
+}  // namespace lasersnap

@@ -1,1 +1,361 @@
-// being written (issue 3)
+// Paper section 4.2: labelling segments with line ids (the skeleton algorithm), made robust
+// with global consistency.
+//
+// The paper walks from a reference column (the one crossing most segments), assumes the top-most
+// line is visible, numbers the segments there from the top and links extensions and islands by
+// interpolation. Here the same idea is cast as a small integer problem that uses every column:
+//  1. In every column, two vertically adjacent peaks say "the lower one is n lines below the
+//     upper one", with n = round(gap / local line spacing). Each column is one vote.
+//  2. Votes between the same two segments are pooled; the relative ids come from a maximum
+//     spanning tree grown from the longest segment of the reference column, then are refined
+//     by weighted majority until stable (a wrong vote across a nose or chin is outvoted by the
+//     columns where the same two lines meet on smooth skin).
+//  3. Segments unconnected to the skeleton (islands) are placed by interpolating the ids of the
+//     labelled lines above and below them in every column they span, and kept only when the
+//     columns agree (dropped, not guessed).
+//  4. Lines never cross: ids must increase downwards in every column; segments that break the
+//     order are dropped.
+//  5. The top-most labelled line is line 0 (the paper's assumption).
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <queue>
+#include <unordered_map>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void LabelOptions::Check() const {
+  if (min_island_length_px < 1) ThrowUsage("min island length must be at least 1 px");
+  if (!(max_spacing_residual > 0.0 && max_spacing_residual < 0.5)) {
+    ThrowUsage("max spacing residual must be in (0, 0.5)");
+  }
+}
+
+namespace {
+
+constexpr int kMaxStep = 6;  // at most this many missing lines between two adjacent peaks
+
+struct Entry {
+  float v;
+  int segment;
+};
+
+struct EdgeVotes {
+  std::array<float, 2 * kMaxStep + 1> votes{};  // index n + kMaxStep: L_b - L_a = n
+};
+
+inline uint64_t Key(int a, int b) { return (static_cast<uint64_t>(a) << 32) | static_cast<uint32_t>(b); }
+
+struct Neighbour {
+  int other;
+  int step;       // L_other - L_self
+  float weight;
+};
+
+// Nominal image spacing (px) between line i and i+1 on a fronto-parallel surface at a = 0:
+// v_i = cy + fy (d/Z - tan(theta_i)), so v_{i+1} - v_i = fy (tan(theta_i) - tan(theta_{i+1})).
+double NominalSpacingPx(const Rig& rig) {
+  const auto& angles = rig.raster->elevation_angles_deg;
+  if (angles.size() < 2) return 8.0;
+  std::vector<double> d;
+  for (size_t i = 0; i + 1 < angles.size(); ++i) {
+    d.push_back(std::tan(angles[i] * CV_PI / 180) - std::tan(angles[i + 1] * CV_PI / 180));
+  }
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return rig.camera.fy() * d[d.size() / 2];
+}
+
+}  // namespace
+
+Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options) {
+  options.Check();
+  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs one");
+  Labelling result;
+  result.num_lines_in_rig = static_cast<int>(rig.raster->elevation_angles_deg.size());
+  const int num_segments = static_cast<int>(segments.size());
+  result.segment_line_id.assign(num_segments, -1);
+  for (Segment& s : segments) s.line_id = -1;
+  if (num_segments == 0) {
+    ThrowNothingToReconstruct("no laser lines found in the laser photo; check that the laser was "
+                              "on, the exposure, and --threshold / the laser channel");
+  }
+  int width = 0;
+  for (const Segment& s : segments) width = std::max(width, s.last_u() + 1);
+
+  // Column index: peaks of every column, top first.
+  std::vector<std::vector<Entry>> columns(width);
+  for (int si = 0; si < num_segments; ++si) {
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si});
+  }
+  for (auto& c : columns) {
+    std::sort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
+  }
+
+  // Reference column (the paper): the column crossing the most segments.
+  int ref = 0;
+  for (int u = 0; u < width; ++u) {
+    if (columns[u].size() > columns[ref].size()) ref = u;
+  }
+  result.reference_column = ref;
+
+  // Local line spacing: median of single-step gaps in 32 px cells, the rig's nominal spacing
+  // where a cell has too few. Tilted surfaces stretch or squeeze the spacing, hence local.
+  const double nominal = NominalSpacingPx(rig);
+  constexpr int kCell = 32;
+  int height = 0;
+  for (const Segment& s : segments) {
+    for (const LinePeak& p : s.peaks) height = std::max(height, static_cast<int>(p.v) + 1);
+  }
+  const int cells_x = width / kCell + 1, cells_y = height / kCell + 1;
+  std::vector<std::vector<float>> cell_gaps(static_cast<size_t>(cells_x) * cells_y);
+  for (int u = 0; u < width; ++u) {
+    const auto& c = columns[u];
+    for (size_t k = 0; k + 1 < c.size(); ++k) {
+      const float gap = c[k + 1].v - c[k].v;
+      if (gap > 0.6 * nominal && gap < 1.45 * nominal) {
+        const int cy = static_cast<int>(0.5f * (c[k].v + c[k + 1].v)) / kCell;
+        cell_gaps[static_cast<size_t>(cy) * cells_x + u / kCell].push_back(gap);
+      }
+    }
+  }
+  std::vector<float> cell_spacing(cell_gaps.size(), static_cast<float>(nominal));
+  for (size_t i = 0; i < cell_gaps.size(); ++i) {
+    auto& g = cell_gaps[i];
+    if (g.size() >= 8) {
+      std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
+      cell_spacing[i] = g[g.size() / 2];
+    }
+  }
+  auto spacing_at = [&](int u, float v) {
+    const int cx = std::clamp(u / kCell, 0, cells_x - 1);
+    const int cy = std::clamp(static_cast<int>(v) / kCell, 0, cells_y - 1);
+    return cell_spacing[static_cast<size_t>(cy) * cells_x + cx];
+  };
+  // Number of line steps a vertical gap spans, or 0 when it is ambiguous.
+  auto steps_for_gap = [&](int u, float v_top, float v_bottom) {
+    const float unit = spacing_at(u, 0.5f * (v_top + v_bottom));
+    const double r = (v_bottom - v_top) / unit;
+    const int n = static_cast<int>(std::lround(r));
+    if (n < 1 || n > kMaxStep) return 0;
+    // Allowed residual shrinks in absolute terms as gaps grow: relative error of the unit adds up.
+    if (std::abs(r - n) > options.max_spacing_residual) return 0;
+    return n;
+  };
+
+  // 1. Votes from every column.
+  std::unordered_map<uint64_t, EdgeVotes> votes;
+  votes.reserve(static_cast<size_t>(num_segments) * 4);
+  for (int u = 0; u < width; ++u) {
+    const auto& c = columns[u];
+    for (size_t k = 0; k + 1 < c.size(); ++k) {
+      const int n = steps_for_gap(u, c[k].v, c[k + 1].v);
+      if (n == 0) continue;
+      int a = c[k].segment, b = c[k + 1].segment;
+      int signed_n = n;
+      if (a > b) {
+        std::swap(a, b);
+        signed_n = -n;
+      }
+      if (a == b) continue;
+      // Gaps of several lines are weaker evidence than a gap of one.
+      votes[Key(a, b)].votes[signed_n + kMaxStep] += 1.0f / n;
+    }
+  }
+  std::vector<std::vector<Neighbour>> graph(num_segments);
+  for (const auto& [key, ev] : votes) {
+    const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+    int best = 0;
+    float total = 0.f;
+    for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
+      total += ev.votes[i];
+      if (ev.votes[i] > ev.votes[best]) best = i;
+    }
+    const float weight = 2.0f * ev.votes[best] - total;  // best minus all the others
+    if (weight <= 0.f) continue;
+    const int n = best - kMaxStep;
+    graph[a].push_back({b, n, weight});
+    graph[b].push_back({a, -n, weight});
+  }
+
+  // 2. Maximum spanning forest, the first tree grown from the reference column's longest segment.
+  std::vector<int> label(num_segments, INT32_MIN), component(num_segments, -1);
+  std::vector<int> roots;
+  {
+    int root = -1;
+    for (const Entry& e : columns[ref]) {
+      if (root < 0 || segments[e.segment].peaks.size() > segments[root].peaks.size()) root = e.segment;
+    }
+    std::vector<int> order(num_segments);
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int a, int b) {
+      return segments[a].peaks.size() > segments[b].peaks.size();
+    });
+    if (root >= 0) order.insert(order.begin(), root);
+    int num_components = 0;
+    for (int start : order) {
+      if (component[start] >= 0) continue;
+      const int comp = num_components++;
+      roots.push_back(start);
+      using Item = std::tuple<float, int, int>;  // weight, segment, label
+      std::priority_queue<Item> queue;
+      queue.push({0.f, start, 0});
+      while (!queue.empty()) {
+        auto [w, s, l] = queue.top();
+        queue.pop();
+        if (component[s] >= 0) continue;
+        component[s] = comp;
+        label[s] = l;
+        for (const Neighbour& nb : graph[s]) {
+          if (component[nb.other] < 0) queue.push({nb.weight, nb.other, l + nb.step});
+        }
+      }
+    }
+  }
+
+  // Refinement: each segment takes the label its neighbours' votes imply, weighted.
+  auto refine = [&]() {
+    for (int iter = 0; iter < 10; ++iter) {
+      bool changed = false;
+      for (int s = 0; s < num_segments; ++s) {
+        if (label[s] == INT32_MIN) continue;
+        std::map<int, float> tally;
+        for (const Neighbour& nb : graph[s]) {
+          if (label[nb.other] == INT32_MIN || component[nb.other] != component[s]) continue;
+          tally[label[nb.other] - nb.step] += nb.weight;
+        }
+        if (tally.empty()) continue;
+        auto best = std::max_element(tally.begin(), tally.end(),
+                                     [](const auto& x, const auto& y) { return x.second < y.second; });
+        const float current = tally.count(label[s]) ? tally[label[s]] : 0.f;
+        if (best->first != label[s] && best->second > current) {
+          label[s] = best->first;
+          changed = true;
+        }
+      }
+      if (!changed) break;
+    }
+  };
+  refine();
+
+  // Main component: the one of the reference column's root; the others are islands.
+  const int main_comp = component[roots.front()];
+  std::vector<bool> labelled(num_segments, false);
+  for (int s = 0; s < num_segments; ++s) labelled[s] = component[s] == main_comp;
+
+  // 4. Lines never cross: drop segments that break the downward order, worst first.
+  auto enforce_order = [&]() {
+    for (int pass = 0; pass < 4; ++pass) {
+      std::vector<int> violations(num_segments, 0);
+      bool any = false;
+      for (int u = 0; u < width; ++u) {
+        int prev = -1;
+        for (const Entry& e : columns[u]) {
+          if (!labelled[e.segment]) continue;
+          if (prev >= 0 && label[e.segment] <= label[prev]) {
+            ++violations[e.segment];
+            ++violations[prev];
+            any = true;
+          }
+          prev = e.segment;
+        }
+      }
+      if (!any) return;
+      // Drop the segments whose share of crossing columns is largest (at least one).
+      double worst = 0.0;
+      for (int s = 0; s < num_segments; ++s) {
+        worst = std::max(worst, violations[s] / static_cast<double>(segments[s].peaks.size()));
+      }
+      for (int s = 0; s < num_segments; ++s) {
+        const double share = violations[s] / static_cast<double>(segments[s].peaks.size());
+        if (violations[s] > 0 && share >= 0.5 * worst) labelled[s] = false;
+      }
+    }
+  };
+  enforce_order();
+
+  // 3. Islands and other components: place each by interpolating, in every column it spans, the
+  // labelled lines above and below it; accept when the columns agree.
+  for (int pass = 0; pass < 4; ++pass) {
+    // Group unlabelled segments by component: a component moves as one (its internal relative
+    // labels are already consistent).
+    std::map<int, std::vector<int>> pending;
+    for (int s = 0; s < num_segments; ++s) {
+      // Segments the order check dropped from the skeleton are placed one by one.
+      if (!labelled[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
+    }
+    bool placed_any = false;
+    for (auto& [comp, members] : pending) {
+      std::map<int, float> offset_votes;
+      float total = 0.f;
+      int length = 0;
+      for (int s : members) {
+        length += static_cast<int>(segments[s].peaks.size());
+        for (const LinePeak& p : segments[s].peaks) {
+          const auto& col = columns[p.u];
+          const Entry* above = nullptr;
+          const Entry* below = nullptr;
+          for (const Entry& e : col) {
+            if (!labelled[e.segment]) continue;
+            if (e.v < p.v) above = &e;
+            else if (e.v > p.v && below == nullptr) below = &e;
+          }
+          int candidate = INT32_MIN;
+          if (above && below) {
+            const int la = label[above->segment], lb = label[below->segment];
+            if (lb - la < 2) continue;  // no room between them: this column votes for nothing
+            const double t = (p.v - above->v) / (below->v - above->v);
+            const double x = la + t * (lb - la);
+            const int r = static_cast<int>(std::lround(x));
+            if (std::abs(x - r) <= options.max_spacing_residual && r > la && r < lb) candidate = r;
+          } else if (above || below) {
+            const Entry* e = above ? above : below;
+            const int n = above ? steps_for_gap(p.u, e->v, p.v) : -steps_for_gap(p.u, p.v, e->v);
+            if (n != 0) candidate = label[e->segment] + n;
+          }
+          total += 1.f;
+          if (candidate != INT32_MIN) offset_votes[candidate - label[s]] += 1.f;
+        }
+      }
+      if (offset_votes.empty() || length < options.min_island_length_px) continue;
+      auto best = std::max_element(offset_votes.begin(), offset_votes.end(),
+                                   [](const auto& x, const auto& y) { return x.second < y.second; });
+      // Confident: most of the columns that could vote agree, and enough of them.
+      if (best->second < 0.7f * total || best->second < options.min_island_length_px) continue;
+      for (int s : members) {
+        label[s] += best->first;
+        labelled[s] = true;
+        component[s] = main_comp;
+      }
+      placed_any = true;
+    }
+    if (!placed_any) break;
+    enforce_order();
+  }
+
+  // 5. Top-most labelled line is line 0.
+  int top = INT32_MAX;
+  for (int s = 0; s < num_segments; ++s) {
+    if (labelled[s] && static_cast<int>(segments[s].peaks.size()) >= options.min_island_length_px) {
+      top = std::min(top, label[s]);
+    }
+  }
+  if (top == INT32_MAX) {
+    ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
+                              "line must be visible and long enough");
+  }
+  for (int s = 0; s < num_segments; ++s) {
+    int id = labelled[s] ? label[s] - top : -1;
+    if (id < 0 || id >= result.num_lines_in_rig) id = -1;
+    segments[s].line_id = id;
+    result.segment_line_id[s] = id;
+    if (id >= 0) ++result.num_labelled_segments;
+    else ++result.num_dropped_segments;
+  }
+  return result;
+}
+
+}  // namespace lasersnap

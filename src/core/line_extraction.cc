@@ -1,1 +1,194 @@
-// being written (issue 3)
+// Paper section 4.1: laser-line peaks. Laser channel, 3-pixel Gaussian, the peak test on the
+// pairs top/bottom, top-left/bottom-right, top-right/bottom-left, then (beyond the paper) a
+// sub-pixel centre per peak and rejection of bright things that are not laser lines.
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void LineExtractionOptions::Check() const {
+  if (laser_channel < 0 || laser_channel > 2) ThrowUsage("laser channel must be 0, 1 or 2 (B, G, R)");
+  if (gaussian_kernel_px < 1 || gaussian_kernel_px % 2 == 0 || gaussian_kernel_px > 15) {
+    ThrowUsage("Gaussian kernel must be an odd number of pixels from 1 to 15");
+  }
+  if (threshold && (!std::isfinite(*threshold) || *threshold < 0 || *threshold > 255)) {
+    ThrowUsage("--threshold must be between 0 and 255");
+  }
+  if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
+    ThrowUsage("line extraction options must be positive");
+  }
+}
+
+size_t LinePeaks::Count() const {
+  size_t n = 0;
+  for (const auto& c : columns) n += c.size();
+  return n;
+}
+
+namespace {
+
+// Half-window (rows) in which the local background under a line is the minimum: lines are about
+// 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two lines.
+constexpr int kBackgroundHalfWindow = 4;
+
+inline float LocalBackground(const cv::Mat& s, int v, int u) {
+  float bg = s.at<float>(v, u);
+  const int v0 = std::max(0, v - kBackgroundHalfWindow), v1 = std::min(s.rows - 1, v + kBackgroundHalfWindow);
+  for (int r = v0; r <= v1; ++r) bg = std::min(bg, s.at<float>(r, u));
+  return bg;
+}
+
+// Vertical local maxima with their prominence above the local background.
+template <typename Fn>
+void ForEachVerticalMaximum(const cv::Mat& s, int row_begin, int row_end, Fn&& fn) {
+  for (int v = std::max(1, row_begin); v < std::min(s.rows - 1, row_end); ++v) {
+    const float* up = s.ptr<float>(v - 1);
+    const float* mid = s.ptr<float>(v);
+    const float* down = s.ptr<float>(v + 1);
+    for (int u = 0; u < s.cols; ++u) {
+      // >= above and > below: a two-pixel plateau yields exactly one peak.
+      if (mid[u] >= up[u] && mid[u] > down[u]) fn(v, u, up, mid, down);
+    }
+  }
+}
+
+}  // namespace
+
+double EstimatePeakThreshold(const cv::Mat& s) {
+  CV_Assert(s.type() == CV_32F);
+  // Prominences of all vertical maxima form two populations: sensor noise and speckle between
+  // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
+  // population (split by Otsu) and put the threshold well above it.
+  std::vector<float> prominences;
+  prominences.reserve(static_cast<size_t>(s.rows) * 8);
+  // Subsample columns: the statistics need thousands of maxima, not all of them.
+  const int col_step = std::max(1, s.cols / 160);
+  for (int v = 1; v + 1 < s.rows; ++v) {
+    for (int u = 0; u < s.cols; u += col_step) {
+      const float m = s.at<float>(v, u);
+      if (m >= s.at<float>(v - 1, u) && m > s.at<float>(v + 1, u)) {
+        prominences.push_back(m - LocalBackground(s, v, u));
+      }
+    }
+  }
+  if (prominences.size() < 16) return 5.0;  // the paper's 5/255
+  // Otsu on a 256-bin histogram of prominences.
+  std::array<double, 256> hist{};
+  for (float p : prominences) hist[std::clamp(static_cast<int>(p), 0, 255)] += 1.0;
+  const double total = static_cast<double>(prominences.size());
+  double sum_all = 0.0;
+  for (int i = 0; i < 256; ++i) sum_all += i * hist[i];
+  double w0 = 0.0, sum0 = 0.0, best_var = -1.0;
+  int otsu = 8;
+  for (int t = 0; t < 255; ++t) {
+    w0 += hist[t];
+    sum0 += t * hist[t];
+    if (w0 <= 0 || w0 >= total) continue;
+    const double m0 = sum0 / w0, m1 = (sum_all - sum0) / (total - w0);
+    const double var = w0 * (total - w0) * (m0 - m1) * (m0 - m1);
+    if (var > best_var) {
+      best_var = var;
+      otsu = t;
+    }
+  }
+  std::vector<float> low;
+  for (float p : prominences) {
+    if (p <= otsu) low.push_back(p);
+  }
+  double noise = 1.0;
+  if (!low.empty()) {
+    std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
+    noise = std::max(0.5f, low[low.size() / 2]);
+  }
+  return std::clamp(std::min(4.0 * noise, 0.5 * otsu), 5.0, 80.0);
+}
+
+LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options) {
+  options.Check();
+  if (laser_bgr.empty() || laser_bgr.type() != CV_8UC3) {
+    ThrowBadInput("laser photo must be an 8-bit colour image");
+  }
+  const cv::Size kernel(options.gaussian_kernel_px, options.gaussian_kernel_px);
+  std::vector<cv::Mat> planes;
+  cv::split(laser_bgr, planes);
+  cv::Mat laser, other;
+  planes[options.laser_channel].convertTo(laser, CV_32F);
+  // The brighter of the two other channels: white light is bright there too, a laser is not.
+  cv::max(planes[(options.laser_channel + 1) % 3], planes[(options.laser_channel + 2) % 3], other);
+  other.convertTo(other, CV_32F);
+  cv::Mat s, s_other;
+  cv::GaussianBlur(laser, s, kernel, 0, 0, cv::BORDER_REPLICATE);
+  cv::GaussianBlur(other, s_other, kernel, 0, 0, cv::BORDER_REPLICATE);
+
+  LinePeaks result;
+  result.image_size = laser_bgr.size();
+  result.threshold_used = options.threshold ? *options.threshold : EstimatePeakThreshold(s);
+  result.columns.assign(laser_bgr.cols, {});
+  const float threshold = static_cast<float>(result.threshold_used);
+  const float slope = static_cast<float>(options.slope_threshold);
+  const float max_width = static_cast<float>(options.max_line_width_px);
+  const float max_other = static_cast<float>(options.max_other_channel_ratio);
+
+  // Rows are processed in parallel bands; each band collects (row-major) peaks, merged after.
+  const int num_bands = std::max(1, std::min(16, s.rows / 32));
+  std::vector<std::vector<LinePeak>> band_peaks(num_bands);
+  cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const int r0 = band * s.rows / num_bands, r1 = (band + 1) * s.rows / num_bands;
+      std::vector<LinePeak>& out = band_peaks[band];
+      ForEachVerticalMaximum(s, r0, r1, [&](int v, int u, const float* up, const float* mid,
+                                            const float* down) {
+        const float peak = mid[u];
+        const float bg = LocalBackground(s, v, u);
+        if (peak - bg < threshold) return;
+        // The paper's test: opposite-sign slopes above the slope threshold for at least one
+        // of the three neighbour pairs.
+        const int ul = std::max(0, u - 1), ur = std::min(s.cols - 1, u + 1);
+        const bool vertical = peak - up[u] >= slope && peak - down[u] >= slope;
+        const bool diag1 = peak - up[ul] >= slope && peak - down[ur] >= slope;
+        const bool diag2 = peak - up[ur] >= slope && peak - down[ul] >= slope;
+        if (!(vertical || diag1 || diag2)) return;
+        // White light or a broad blob is not a laser line.
+        const float other_peak = s_other.at<float>(v, u) - LocalBackground(s_other, v, u);
+        if (other_peak > max_other * (peak - bg)) return;
+        const float half = bg + 0.5f * (peak - bg);
+        float left = 0.f, right = 0.f;
+        {
+          int r = v;
+          while (r > 0 && s.at<float>(r - 1, u) > half && v - r < 2 * max_width) --r;
+          const float a = s.at<float>(std::max(r - 1, 0), u), b = s.at<float>(r, u);
+          left = (v - r) + (b > a ? (b - half) / (b - a) : 0.f);
+          r = v;
+          while (r + 1 < s.rows && s.at<float>(r + 1, u) > half && r - v < 2 * max_width) ++r;
+          const float c = s.at<float>(std::min(r + 1, s.rows - 1), u), d = s.at<float>(r, u);
+          right = (r - v) + (d > c ? (d - half) / (d - c) : 0.f);
+        }
+        const float width = left + right;
+        if (width > max_width) return;
+        // Sub-pixel centre: a Gaussian (log-parabola) through the three background-subtracted
+        // samples; exact for a Gaussian line profile, which blur and the 3x3 kernel preserve.
+        const double a = std::max(1e-3f, up[u] - bg), b = std::max(1e-3f, peak - bg),
+                     c = std::max(1e-3f, down[u] - bg);
+        const double la = std::log(a), lb = std::log(b), lc = std::log(c);
+        const double denom = la - 2.0 * lb + lc;
+        double delta = denom < -1e-9 ? 0.5 * (la - lc) / denom : 0.0;
+        delta = std::clamp(delta, -0.5, 0.5);
+        out.push_back(LinePeak{u, static_cast<float>(v + delta), peak, width});
+      });
+    }
+  });
+  for (const auto& band : band_peaks) {
+    for (const LinePeak& p : band) result.columns[p.u].push_back(p);
+  }
+  // Bands are in row order, so each column is already sorted by v.
+  return result;
+}
+
+}  // namespace lasersnap

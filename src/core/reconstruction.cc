@@ -1,1 +1,172 @@
-// being written (issue 3)
+// The whole single-shot pipeline (paper sections 4.1-4.3), stage by stage with timings.
+#include "lasersnap/core/reconstruction.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+
+namespace lasersnap {
+
+void ReconstructionOptions::Check() const {
+  extraction.Check();
+  segments.Check();
+  labels.Check();
+  triangulation.Check();
+  cleanup.Check();
+  holes.Check();
+  mesh.Check();
+}
+
+std::pair<double, double> WorkingDepthRangeMm(const Rig& rig, const LabelOptions& options) {
+  if (options.min_working_depth_mm > 0 && options.max_working_depth_mm > options.min_working_depth_mm) {
+    return {options.min_working_depth_mm, options.max_working_depth_mm};
+  }
+  const RasterParams& r = *rig.raster;
+  const double y_top = (0.0 - rig.camera.cy()) / rig.camera.fy();
+  const double y_bottom = (rig.camera.image_height - 1.0 - rig.camera.cy()) / rig.camera.fy();
+  const double t_first = std::tan(r.elevation_angles_deg.front() * CV_PI / 180.0);
+  const double t_last = std::tan(r.elevation_angles_deg.back() * CV_PI / 180.0);
+  // Z = (d - a tan) / (y + tan): the top line leaves the image above at z_far, the bottom line
+  // below at z_near.
+  double z_far = (r.baseline_d_mm - r.offset_a_mm * t_first) / (y_top + t_first);
+  double z_near = (r.baseline_d_mm - r.offset_a_mm * t_last) / (y_bottom + t_last);
+  if (!(z_far > 0)) z_far = 1e5;
+  if (!(z_near > 0) || z_near >= z_far) z_near = 0.5 * std::min(z_far, 1e4);
+  return {0.88 * z_near, 1.12 * z_far};
+}
+
+namespace {
+
+class StageTimer {
+ public:
+  explicit StageTimer(ReconstructionResult& r) : result_(r) {}
+  template <typename Fn>
+  void Run(const char* name, Fn&& fn) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    const auto t1 = std::chrono::steady_clock::now();
+    result_.stage_ms.emplace_back(name, std::chrono::duration<double, std::milli>(t1 - t0).count());
+  }
+
+ private:
+  ReconstructionResult& result_;
+};
+
+void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, const LabelOptions& options) {
+  if (result.samples.empty()) return;
+  std::vector<float> z;
+  z.reserve(result.samples.size());
+  for (const Sample3D& s : result.samples) z.push_back(s.point_in_cam_mm[2]);
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  const double median = z[z.size() / 2];
+  const auto [lo, hi] = WorkingDepthRangeMm(rig, options);
+  if (median < lo || median > hi) {
+    char msg[400];
+    std::snprintf(msg, sizeof msg,
+                  "top-most laser line not found: taking the top-most visible line as line 1 puts "
+                  "the surface at %.0f mm, outside the rig's working volume %.0f-%.0f mm; make sure "
+                  "the top line falls on the object",
+                  median, lo, hi);
+    ThrowNothingToReconstruct(msg);
+  }
+}
+
+}  // namespace
+
+void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
+                           const ReconstructionOptions& options, ProgressSink* progress) {
+  options.Check();
+  StageTimer timer(result);
+  auto keep = [&](const char* name) {
+    result.stage_ms.erase(std::remove_if(result.stage_ms.begin(), result.stage_ms.end(),
+                                         [&](const auto& s) { return s.first == name; }),
+                          result.stage_ms.end());
+  };
+  for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) keep(name);
+  ReportProgress(progress, 0.55, "triangulate");
+  timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
+  CheckWorkingVolume(result, rig, options.labels);
+  ReportProgress(progress, 0.65, "remove outliers");
+  timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup); });
+  ReportProgress(progress, 0.75, "fill holes");
+  timer.Run("fill holes", [&] { result.filled = FillHoles(result.cleanup.kept, rig, options.holes); });
+  ReportProgress(progress, 0.85, "mesh");
+  timer.Run("mesh", [&] {
+    std::vector<Sample3D> all = result.cleanup.kept;
+    all.insert(all.end(), result.filled.begin(), result.filled.end());
+    result.mesh = BuildMesh(all, rig, texture_bgr, options.mesh);
+  });
+  ReportProgress(progress, 1.0, "done");
+}
+
+ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, const Rig& rig,
+                                 const ReconstructionOptions& options, ProgressSink* progress) {
+  options.Check();
+  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs the elevation angles");
+  const cv::Size rig_size(rig.camera.image_width, rig.camera.image_height);
+  if (laser_bgr.size() != rig_size) ThrowBadInput("laser photo size differs from the rig's image size");
+  if (!texture_bgr.empty() && texture_bgr.size() != rig_size) {
+    ThrowBadInput("texture photo size differs from the rig's image size");
+  }
+  ReconstructionResult result;
+  StageTimer timer(result);
+  ReportProgress(progress, 0.0, "extract lines");
+  timer.Run("extract lines", [&] { result.peaks = ExtractLinePeaks(laser_bgr, options.extraction); });
+  if (result.peaks.Count() == 0) {
+    char msg[300];
+    std::snprintf(msg, sizeof msg,
+                  "no laser lines found in the laser photo (threshold %.1f); check that the laser "
+                  "was on, the exposure, the laser channel, or pass a lower --threshold",
+                  result.peaks.threshold_used);
+    ThrowNothingToReconstruct(msg);
+  }
+  ReportProgress(progress, 0.25, "group segments");
+  timer.Run("segments", [&] { result.segments = GroupIntoSegments(result.peaks, options.segments); });
+  ReportProgress(progress, 0.35, "label lines");
+  timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
+  std::vector<bool> seen(result.labelling.num_lines_in_rig, false);
+  for (const Segment& s : result.segments) {
+    if (s.line_id >= 0) seen[s.line_id] = true;
+  }
+  result.num_lines_found = static_cast<int>(std::count(seen.begin(), seen.end(), true));
+  ReconstructFromLabels(result, texture_bgr, rig, options, progress);
+  return result;
+}
+
+std::string ReconstructionReportJson(const ReconstructionResult& r) {
+  std::ostringstream out;
+  out.setf(std::ios::fixed);
+  out.precision(3);
+  out << "{\n";
+  out << "  \"image_width\": " << r.peaks.image_size.width << ",\n";
+  out << "  \"image_height\": " << r.peaks.image_size.height << ",\n";
+  out << "  \"threshold\": " << r.peaks.threshold_used << ",\n";
+  out << "  \"peaks\": " << r.peaks.Count() << ",\n";
+  out << "  \"segments\": " << r.segments.size() << ",\n";
+  out << "  \"segments_labelled\": " << r.labelling.num_labelled_segments << ",\n";
+  out << "  \"segments_dropped\": " << r.labelling.num_dropped_segments << ",\n";
+  out << "  \"reference_column\": " << r.labelling.reference_column << ",\n";
+  out << "  \"lines_in_rig\": " << r.labelling.num_lines_in_rig << ",\n";
+  out << "  \"lines_found\": " << r.num_lines_found << ",\n";
+  out << "  \"samples\": " << r.samples.size() << ",\n";
+  out << "  \"samples_removed\": " << r.cleanup.removed.size() << ",\n";
+  out << "  \"samples_filled\": " << r.filled.size() << ",\n";
+  out << "  \"vertices\": " << r.mesh.NumVertices() << ",\n";
+  out << "  \"triangles\": " << r.mesh.NumFaces() << ",\n";
+  out << "  \"timings_ms\": {";
+  double total = 0.0;
+  for (size_t i = 0; i < r.stage_ms.size(); ++i) {
+    out << (i ? ", " : "") << "\"" << r.stage_ms[i].first << "\": " << r.stage_ms[i].second;
+    total += r.stage_ms[i].second;
+  }
+  out << (r.stage_ms.empty() ? "" : ", ") << "\"total\": " << total << "}\n";
+  out << "}\n";
+  return out.str();
+}
+
+}  // namespace lasersnap

@@ -1,1 +1,129 @@
-// being written (issue 3)
+// Paper section 4.2, first step: adjacent peaks into segments.
+#include <algorithm>
+#include <cmath>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void SegmentOptions::Check() const {
+  if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
+      smoothing_half_window < 0) {
+    ThrowUsage("segment options must be positive");
+  }
+}
+
+namespace {
+
+// Savitzky-Golay style local quadratic fit of v(u) over +-h samples: speckle makes the centres
+// jitter from column to column; a smooth surface makes the line smooth.
+void SmoothAlongSegment(Segment& seg, int h) {
+  const int n = static_cast<int>(seg.peaks.size());
+  if (h <= 0 || n < 5) return;
+  std::vector<float> smoothed(n);
+  for (int i = 0; i < n; ++i) {
+    const int i0 = std::max(0, i - h), i1 = std::min(n - 1, i + h);
+    // Least squares v = c0 + c1 x + c2 x^2 with x = u - u_i.
+    double s[5] = {0, 0, 0, 0, 0}, t[3] = {0, 0, 0};
+    for (int j = i0; j <= i1; ++j) {
+      const double x = seg.peaks[j].u - seg.peaks[i].u, v = seg.peaks[j].v;
+      double p = 1.0;
+      for (int k = 0; k < 5; ++k) {
+        s[k] += p;
+        if (k < 3) t[k] += p * v;
+        p *= x;
+      }
+    }
+    const int m = i1 - i0 + 1;
+    if (m >= 5) {
+      // Solve the 3x3 normal equations by Cramer's rule.
+      const double a[3][3] = {{s[0], s[1], s[2]}, {s[1], s[2], s[3]}, {s[2], s[3], s[4]}};
+      const double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                         a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                         a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+      if (std::abs(det) > 1e-9) {
+        const double det0 = t[0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                            a[0][1] * (t[1] * a[2][2] - a[1][2] * t[2]) +
+                            a[0][2] * (t[1] * a[2][1] - a[1][1] * t[2]);
+        smoothed[i] = static_cast<float>(det0 / det);
+        continue;
+      }
+    }
+    smoothed[i] = seg.peaks[i].v;
+  }
+  for (int i = 0; i < n; ++i) seg.peaks[i].v = smoothed[i];
+}
+
+}  // namespace
+
+std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options) {
+  options.Check();
+  const int width = static_cast<int>(peaks.columns.size());
+  std::vector<Segment> segments;
+  // open[k]: segment index of an open chain whose last peak is at (last_u, last_v).
+  struct Open {
+    int segment;
+    int last_u;
+    float last_v;
+  };
+  std::vector<Open> open, next_open;
+  for (int u = 0; u < width; ++u) {
+    const auto& col = peaks.columns[u];
+    next_open.clear();
+    std::vector<int> claimed(col.size(), -1);  // open index claiming peak
+    std::vector<int> best_for_open(open.size(), -1);
+    // Each open chain claims its nearest peak; a peak claimed twice goes to the nearer chain.
+    for (size_t k = 0; k < open.size(); ++k) {
+      const float v = open[k].last_v;
+      auto it = std::lower_bound(col.begin(), col.end(), v,
+                                 [](const LinePeak& p, float val) { return p.v < val; });
+      int best = -1;
+      float best_d = static_cast<float>(options.max_row_jump_px);
+      for (auto jt : {it, it == col.begin() ? col.end() : it - 1}) {
+        if (jt == col.end()) continue;
+        const float d = std::abs(jt->v - v);
+        if (d <= best_d) {
+          best_d = d;
+          best = static_cast<int>(jt - col.begin());
+        }
+      }
+      if (best < 0) continue;
+      if (claimed[best] >= 0) {
+        const float d_prev = std::abs(col[best].v - open[claimed[best]].last_v);
+        if (d_prev <= best_d) continue;
+        best_for_open[claimed[best]] = -1;
+      }
+      claimed[best] = static_cast<int>(k);
+      best_for_open[k] = best;
+    }
+    for (size_t k = 0; k < open.size(); ++k) {
+      if (best_for_open[k] >= 0) {
+        const LinePeak& p = col[best_for_open[k]];
+        segments[open[k].segment].peaks.push_back(p);
+        next_open.push_back({open[k].segment, u, p.v});
+      } else if (u - open[k].last_u <= options.max_column_gap) {
+        next_open.push_back(open[k]);  // bridge a short dropout of the line
+      }
+    }
+    for (size_t j = 0; j < col.size(); ++j) {
+      if (claimed[j] >= 0) continue;
+      segments.push_back(Segment{{col[j]}, -1});
+      next_open.push_back({static_cast<int>(segments.size()) - 1, u, col[j].v});
+    }
+    std::sort(next_open.begin(), next_open.end(),
+              [](const Open& a, const Open& b) { return a.last_v < b.last_v; });
+    open.swap(next_open);
+  }
+  std::vector<Segment> kept;
+  kept.reserve(segments.size());
+  for (Segment& s : segments) {
+    if (static_cast<int>(s.peaks.size()) >= options.min_segment_length_px) {
+      SmoothAlongSegment(s, options.smoothing_half_window);
+      kept.push_back(std::move(s));
+    }
+  }
+  return kept;
+}
+
+}  // namespace lasersnap

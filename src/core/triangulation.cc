@@ -1,1 +1,51 @@
-// being written (issue 3)
+// Paper section 3.1, Eq. (1)-(3): labelled line pixels to 3D points in the camera frame.
+#include <cmath>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+
+void TriangulationOptions::Check() const {
+  if (sample_step_px < 1 || sample_step_px > 200) ThrowUsage("--sample-step must be 1 to 200 px");
+  if (!(min_depth_mm > 0) || !(max_depth_mm > min_depth_mm)) ThrowUsage("invalid depth limits");
+}
+
+std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
+                                          const TriangulationOptions& options) {
+  options.Check();
+  if (!rig.raster) ThrowBadInput("rig has no 'raster' section");
+  const RasterParams& raster = *rig.raster;
+  std::vector<cv::Point2d> pixels;
+  std::vector<std::pair<int, int>> owner;  // segment, line id
+  for (size_t si = 0; si < segments.size(); ++si) {
+    const Segment& s = segments[si];
+    if (s.line_id < 0 || s.line_id >= static_cast<int>(raster.elevation_angles_deg.size())) continue;
+    for (const LinePeak& p : s.peaks) {
+      // Columns on a global grid, so neighbouring lines are sampled at the same u.
+      if (p.u % options.sample_step_px != 0) continue;
+      pixels.emplace_back(p.u, p.v);
+      owner.emplace_back(static_cast<int>(si), s.line_id);
+    }
+  }
+  const std::vector<cv::Point2d> normalized = UndistortToNormalized(pixels, rig.camera);
+  std::vector<double> theta_rad(raster.elevation_angles_deg.size());
+  for (size_t i = 0; i < theta_rad.size(); ++i) theta_rad[i] = raster.elevation_angles_deg[i] * CV_PI / 180.0;
+  std::vector<Sample3D> samples;
+  samples.reserve(pixels.size());
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    const cv::Vec3d p = RasterPointInCam({normalized[i].x, normalized[i].y}, theta_rad[owner[i].second],
+                                         raster.baseline_d_mm, raster.offset_a_mm);
+    if (!(p[2] >= options.min_depth_mm && p[2] <= options.max_depth_mm)) continue;
+    Sample3D s;
+    s.point_in_cam_mm = cv::Vec3f(p);
+    s.pixel = cv::Vec2f(static_cast<float>(pixels[i].x), static_cast<float>(pixels[i].y));
+    s.line_id = owner[i].second;
+    s.segment = owner[i].first;
+    samples.push_back(s);
+  }
+  return samples;
+}
+
+}  // namespace lasersnap

@@ -65,6 +65,9 @@ struct Segment {
 struct SegmentOptions {
   double max_row_jump_px = 1.5;  // adjacent-column peaks closer than this join a segment
   int min_segment_length_px = 4;  // shorter runs are noise
+  int max_column_gap = 2;         // a line may drop out for this many columns and go on
+  // Local quadratic fit of the centres over +-n columns (0 = off): speckle jitter averages out.
+  int smoothing_half_window = 4;
   void Check() const;
 };
 
@@ -73,6 +76,13 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
 struct LabelOptions {
   // Segments the labeller cannot place with confidence are dropped, not guessed.
   int min_island_length_px = 8;
+  // A gap of r local line spacings counts as round(r) steps only if |r - round(r)| is below this.
+  double max_spacing_residual = 0.3;
+  // Working volume (mm). When the top-most visible line is taken as line 0 and the surface
+  // lands outside it, the top-most line was not visible: exit 4 rather than a wrong mesh.
+  // 0 = derive from the rig (depths at which the whole raster fits in the image, +-12 %).
+  double min_working_depth_mm = 0.0;
+  double max_working_depth_mm = 0.0;
   void Check() const;
 };
 
@@ -112,8 +122,9 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
 
 // ---------------------------------------------------------------- 4.3 cleanup + 4.3.1 holes
 struct CleanupOptions {
-  double skinny_min_angle_deg = 6.0;  // a triangle with an angle below this is skinny
-  int max_passes = 3;
+  double skinny_min_angle_deg = 12.0;  // in the spacing-normalised plane (see cleanup.cc)
+  int max_passes = 2;
+  double spike_threshold_mm = 3.0;  // along-line median test before the triangle test
   // Triangles spanning a depth jump or a long gap are not meshed.
   double max_edge_mm = 12.0;
   double max_depth_jump_ratio = 0.04;  // |dZ| / Z across one edge
@@ -188,6 +199,9 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
 void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr,
                            const Rig& rig, const ReconstructionOptions& options,
                            ProgressSink* progress = nullptr);
+
+// The working volume used for the top-most-line check: {min, max} depth in mm.
+std::pair<double, double> WorkingDepthRangeMm(const Rig& rig, const LabelOptions& options);
 
 // JSON report of SPEC section 4 (--json-report): counts and per-stage timings in ms.
 std::string ReconstructionReportJson(const ReconstructionResult& result);
