@@ -1,7 +1,112 @@
-// Placeholder: replaced when issue 3 lands.
+// lasersnap reconstruct: laser photo + texture photo + rig -> textured mesh (SPEC section 4).
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "args.h"
+#include "cli_progress.h"
 #include "commands.h"
 #include "lasersnap/core/error.h"
+#include "lasersnap/core/reconstruction.h"
+#include "lasersnap/io/atomic_file.h"
+#include "lasersnap/io/image_io.h"
+#include "lasersnap/io/mesh_io.h"
+#include "lasersnap/io/rig_file.h"
 
 namespace lasersnap::cli {
-int RunReconstruct(int, char**) { throw Error(ExitCode::kOther, "this subcommand is not built yet (issue 3)"); }
+
+namespace {
+int ParseChannel(const std::string& name) {
+  if (name == "red") return 2;
+  if (name == "green") return 1;
+  if (name == "blue") return 0;
+  ThrowUsage("--laser-channel must be red, green or blue, got '" + name + "'");
+}
+}  // namespace
+
+int RunReconstruct(int argc, char** argv) {
+  ArgParser args("reconstruct",
+                 "Reconstructs a textured mesh from one laser photo and one texture photo taken\n"
+                 "by the raster rig (paper sections 4.1-4.3). The mesh is in the camera frame, mm.");
+  args.Option("laser", "IMG", "photo with the laser lines", true)
+      .Option("texture", "IMG", "photo of the same scene without laser (texture)", true)
+      .Option("rig", "RIG.yml", "rig file with intrinsics and elevation angles", true)
+      .Option("output", "MESH", "output mesh: .obj (+ .mtl + texture), .ply or .stl", true)
+      .Flag("no-fill-holes", "do not interpolate gaps of the lines (keep real holes open)")
+      .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
+              "default: estimated from the photo")
+      .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
+      .Option("sample-step", "PX", "keep every n-th column of each line", false, "2")
+      .Option("laser-channel", "NAME", "red, green or blue", false, "red")
+      .Option("max-gap", "PX", "longest gap along a line that hole filling bridges", false, "60")
+      .Option("depth-range", "MIN,MAX", "working volume in mm for the top-most line check; "
+              "default: where the whole raster fits in the image")
+      .Flag("allow-rescale", "resize photos whose size differs from the rig's (not recommended)");
+  if (!args.Parse(argc, argv)) return 0;
+
+  const std::string output = args.Get("output");
+  if (!IsMeshExtension(output)) ThrowUsage("--output must end in .obj, .ply or .stl: '" + output + "'");
+  CheckOutputPathWritable(output, "--output");
+  if (args.Has("json-report")) CheckOutputPathWritable(args.Get("json-report"), "--json-report");
+
+  ReconstructionOptions options;
+  options.extraction.laser_channel = ParseChannel(args.Get("laser-channel"));
+  if (args.Has("threshold")) options.extraction.threshold = args.GetDouble("threshold");
+  options.holes.enabled = !args.Has("no-fill-holes");
+  options.holes.max_gap_px = args.GetDouble("max-gap");
+  options.triangulation.sample_step_px = args.GetInt("sample-step");
+  if (args.Has("depth-range")) {
+    const std::string text = args.Get("depth-range");
+    double lo = 0, hi = 0;
+    char extra = 0;
+    if (std::sscanf(text.c_str(), "%lf,%lf%c", &lo, &hi, &extra) != 2 || !(lo > 0) || !(hi > lo)) {
+      ThrowUsage("--depth-range needs MIN,MAX in mm with 0 < MIN < MAX, got '" + text + "'");
+    }
+    options.labels.min_working_depth_mm = lo;
+    options.labels.max_working_depth_mm = hi;
+  }
+  options.Check();
+
+  const Rig rig = ReadRigFile(args.Get("rig"));
+  if (!rig.raster) {
+    ThrowBadInput(args.Get("rig") + ": rig has no 'raster' section (elevation angles); run "
+                  "'lasersnap calibrate-raster' first");
+  }
+  const bool rescale = args.Has("allow-rescale");
+  const cv::Mat laser = PrepareImageForRig(ReadImageBgr(args.Get("laser"), "--laser"), rig,
+                                           "--laser " + args.Get("laser"), rescale);
+  const cv::Mat texture = PrepareImageForRig(ReadImageBgr(args.Get("texture"), "--texture"), rig,
+                                             "--texture " + args.Get("texture"), rescale);
+
+  CliProgress progress;
+  const ReconstructionResult result = Reconstruct(laser, texture, rig, options, &progress);
+  progress.Finish();
+  if (result.mesh.NumFaces() == 0) {
+    ThrowNothingToReconstruct("laser lines were labelled but no surface could be meshed");
+  }
+  // Report first, mesh last: a failure of either leaves neither (the report is removed).
+  if (args.Has("json-report")) {
+    const std::string json = ReconstructionReportJson(result);
+    WriteFileAtomically(args.Get("json-report"), [&](const std::filesystem::path& tmp) {
+      std::ofstream out(tmp, std::ios::binary);
+      out << json;
+      if (!out.flush()) throw Error(ExitCode::kOther, "cannot write " + args.Get("json-report"));
+    });
+  }
+  try {
+    WriteMesh(result.mesh, output);
+  } catch (...) {
+    if (args.Has("json-report")) std::filesystem::remove(args.Get("json-report"));
+    throw;
+  }
+  double total_ms = 0;
+  for (const auto& s : result.stage_ms) total_ms += s.second;
+  std::printf("lines found %d of %d, samples %zu (removed %zu, filled %zu), %zu vertices, %zu triangles, %.1f ms\n",
+              result.num_lines_found, result.labelling.num_lines_in_rig, result.samples.size(),
+              result.cleanup.removed.size(), result.filled.size(), result.mesh.NumVertices(),
+              result.mesh.NumFaces(), total_ms);
+  std::printf("wrote %s\n", output.c_str());
+  return 0;
+}
+
 }  // namespace lasersnap::cli

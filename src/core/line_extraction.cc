@@ -38,9 +38,9 @@ namespace {
 // 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two lines.
 constexpr int kBackgroundHalfWindow = 4;
 
-inline float LocalBackground(const cv::Mat& s, int v, int u) {
+inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = kBackgroundHalfWindow) {
   float bg = s.at<float>(v, u);
-  const int v0 = std::max(0, v - kBackgroundHalfWindow), v1 = std::min(s.rows - 1, v + kBackgroundHalfWindow);
+  const int v0 = std::max(0, v - half_window), v1 = std::min(s.rows - 1, v + half_window);
   for (int r = v0; r <= v1; ++r) bg = std::min(bg, s.at<float>(r, u));
   return bg;
 }
@@ -79,15 +79,22 @@ double EstimatePeakThreshold(const cv::Mat& s) {
     }
   }
   if (prominences.size() < 16) return 5.0;  // the paper's 5/255
-  // Otsu on a 256-bin histogram of prominences.
-  std::array<double, 256> hist{};
-  for (float p : prominences) hist[std::clamp(static_cast<int>(p), 0, 255)] += 1.0;
+  // Otsu on a histogram of log prominences: the two populations differ by a factor, and in
+  // log scale neither swamps the other however many noise maxima the background holds.
+  constexpr int kBins = 128;
+  const double log_lo = std::log(0.25), log_hi = std::log(256.0);
+  auto bin_of = [&](float p) {
+    const double x = (std::log(std::max(p, 0.25f)) - log_lo) / (log_hi - log_lo);
+    return std::clamp(static_cast<int>(x * kBins), 0, kBins - 1);
+  };
+  std::array<double, kBins> hist{};
+  for (float p : prominences) hist[bin_of(p)] += 1.0;
   const double total = static_cast<double>(prominences.size());
   double sum_all = 0.0;
-  for (int i = 0; i < 256; ++i) sum_all += i * hist[i];
+  for (int i = 0; i < kBins; ++i) sum_all += i * hist[i];
   double w0 = 0.0, sum0 = 0.0, best_var = -1.0;
-  int otsu = 8;
-  for (int t = 0; t < 255; ++t) {
+  int split = kBins / 2;
+  for (int t = 0; t < kBins - 1; ++t) {
     w0 += hist[t];
     sum0 += t * hist[t];
     if (w0 <= 0 || w0 >= total) continue;
@@ -95,19 +102,20 @@ double EstimatePeakThreshold(const cv::Mat& s) {
     const double var = w0 * (total - w0) * (m0 - m1) * (m0 - m1);
     if (var > best_var) {
       best_var = var;
-      otsu = t;
+      split = t;
     }
   }
-  std::vector<float> low;
-  for (float p : prominences) {
-    if (p <= otsu) low.push_back(p);
-  }
-  double noise = 1.0;
-  if (!low.empty()) {
-    std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
-    noise = std::max(0.5f, low[low.size() / 2]);
-  }
-  return std::clamp(std::min(4.0 * noise, 0.5 * otsu), 5.0, 80.0);
+  std::vector<float> low, high;
+  for (float p : prominences) (bin_of(p) <= split ? low : high).push_back(p);
+  auto median = [](std::vector<float>& v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double noise = low.empty() ? 1.0 : std::max(0.5, median(low));
+  const double line = high.empty() ? 255.0 : median(high);
+  // Well above the noise, but never above a good share of a typical line (dim lines on dark
+  // albedo must survive).
+  return std::clamp(std::min(4.0 * noise, 0.35 * line), 5.0, 80.0);
 }
 
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options) {
@@ -150,15 +158,25 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         if (peak - bg < threshold) return;
         // The paper's test: opposite-sign slopes above the slope threshold for at least one
         // of the three neighbour pairs.
+        // A line centred between two rows gives two equal top pixels, so each slope is taken
+        // over one or two pixels, whichever is steeper.
         const int ul = std::max(0, u - 1), ur = std::min(s.cols - 1, u + 1);
-        const bool vertical = peak - up[u] >= slope && peak - down[u] >= slope;
-        const bool diag1 = peak - up[ul] >= slope && peak - down[ur] >= slope;
-        const bool diag2 = peak - up[ur] >= slope && peak - down[ul] >= slope;
+        const float* up2 = s.ptr<float>(std::max(0, v - 2));
+        const float* down2 = s.ptr<float>(std::min(s.rows - 1, v + 2));
+        auto rises = [&](const float* row1, const float* row2, int col) {
+          return peak - std::min(row1[col], row2[col]) >= slope;
+        };
+        const bool vertical = rises(up, up2, u) && rises(down, down2, u);
+        const bool diag1 = rises(up, up2, ul) && rises(down, down2, ur);
+        const bool diag2 = rises(up, up2, ur) && rises(down, down2, ul);
         if (!(vertical || diag1 || diag2)) return;
         // White light or a broad blob is not a laser line.
         const float other_peak = s_other.at<float>(v, u) - LocalBackground(s_other, v, u);
         if (other_peak > max_other * (peak - bg)) return;
-        const float half = bg + 0.5f * (peak - bg);
+        // Width at half height above the background of a wider window: a broad blob raises
+        // the near background with it and would look narrow against it.
+        const float bg_wide = LocalBackground(s, v, u, static_cast<int>(2 * max_width));
+        const float half = bg_wide + 0.5f * (peak - bg_wide);
         float left = 0.f, right = 0.f;
         {
           int r = v;

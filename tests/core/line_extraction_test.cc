@@ -1,0 +1,117 @@
+// Paper 4.1 on images with known line positions: sub-pixel centres, threshold, rejections.
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+namespace {
+
+// Horizontal-ish Gaussian lines v = v0 + slope * u, sigma 1.1 px, integrated over each pixel.
+cv::Mat DrawLines(const std::vector<double>& v0, double slope, double peak, double ambient,
+                  double noise, int channel = 2, unsigned seed = 3) {
+  cv::Mat img(240, 320, CV_8UC3);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, noise);
+  for (int v = 0; v < img.rows; ++v) {
+    for (int u = 0; u < img.cols; ++u) {
+      double value = 0;
+      for (double c : v0) {
+        const double centre = c + slope * u;
+        // Pixel integral of a Gaussian profile (4 sub-rows).
+        for (int k = 0; k < 4; ++k) {
+          const double y = v - 0.375 + 0.25 * k;
+          value += 0.25 * peak * std::exp(-0.5 * std::pow((y - centre) / 1.1, 2));
+        }
+      }
+      cv::Vec3b px;
+      for (int ch = 0; ch < 3; ++ch) {
+        const double x = ambient + (ch == channel ? value : 0.0) + n(rng);
+        px[ch] = cv::saturate_cast<uchar>(x);
+      }
+      img.at<cv::Vec3b>(v, u) = px;
+    }
+  }
+  return img;
+}
+
+TEST(LineExtraction, SubPixelCentresOnCleanLines) {
+  const std::vector<double> rows = {20.3, 30.05, 41.77, 60.5, 80.0, 99.91};
+  const cv::Mat img = DrawLines(rows, 0.013, 200, 10, 0.0);
+  LineExtractionOptions opt;
+  const LinePeaks peaks = ExtractLinePeaks(img, opt);
+  ASSERT_EQ(peaks.columns.size(), 320u);
+  double sum2 = 0;
+  int count = 0;
+  for (int u = 5; u < 315; ++u) {
+    ASSERT_EQ(peaks.columns[u].size(), rows.size()) << "column " << u;
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const double truth = rows[i] + 0.013 * u;
+      const double err = peaks.columns[u][i].v - truth;
+      EXPECT_LT(std::abs(err), 0.05) << "u " << u << " line " << i;
+      sum2 += err * err;
+      ++count;
+    }
+  }
+  EXPECT_LT(std::sqrt(sum2 / count), 0.03);
+}
+
+TEST(LineExtraction, EstimatedThresholdSeparatesNoiseFromLines) {
+  const cv::Mat img = DrawLines({40, 47, 54, 61, 120, 127}, 0.0, 60, 25, 3.0);
+  LineExtractionOptions opt;
+  const LinePeaks peaks = ExtractLinePeaks(img, opt);
+  EXPECT_GT(peaks.threshold_used, 5.0);
+  EXPECT_LT(peaks.threshold_used, 40.0);
+  size_t lines = 0, false_peaks = 0;
+  for (const auto& col : peaks.columns) {
+    for (const LinePeak& p : col) {
+      bool near_line = false;
+      for (double r : {40, 47, 54, 61, 120, 127}) near_line |= std::abs(p.v - r) < 1.0;
+      (near_line ? lines : false_peaks) += 1;
+    }
+  }
+  EXPECT_GT(lines, 0.98 * 6 * 320);
+  EXPECT_LT(false_peaks, 0.002 * 6 * 320);
+}
+
+TEST(LineExtraction, RejectsWhiteHighlightsAndBroadBlobs) {
+  cv::Mat img = DrawLines({50, 100}, 0.0, 180, 10, 0.0);
+  // A white highlight: bright in every channel.
+  cv::circle(img, {160, 170}, 2, cv::Scalar(250, 250, 250), -1);
+  // A broad red blob: much wider than a laser line.
+  cv::Mat blob(240, 320, CV_32F, cv::Scalar(0));
+  for (int v = 0; v < 240; ++v)
+    for (int u = 0; u < 320; ++u) blob.at<float>(v, u) = 150.f * std::exp(-0.5f * ((v - 200) * (v - 200)) / 36.f);
+  for (int v = 0; v < 240; ++v)
+    for (int u = 200; u < 300; ++u) img.at<cv::Vec3b>(v, u)[2] = cv::saturate_cast<uchar>(img.at<cv::Vec3b>(v, u)[2] + blob.at<float>(v, u));
+  const LinePeaks peaks = ExtractLinePeaks(img, LineExtractionOptions{});
+  for (const auto& col : peaks.columns) {
+    for (const LinePeak& p : col) {
+      EXPECT_TRUE(std::abs(p.v - 50) < 1 || std::abs(p.v - 100) < 1) << "u " << p.u << " v " << p.v;
+    }
+  }
+}
+
+TEST(LineExtraction, GreenLaserChannel) {
+  const cv::Mat img = DrawLines({70.4}, 0.0, 150, 5, 0.0, /*channel=*/1);
+  LineExtractionOptions opt;
+  EXPECT_EQ(ExtractLinePeaks(img, opt).Count(), 0u);  // red channel: nothing
+  opt.laser_channel = 1;
+  const LinePeaks peaks = ExtractLinePeaks(img, opt);
+  EXPECT_GT(peaks.Count(), 300u);
+  EXPECT_NEAR(peaks.columns[100].at(0).v, 70.4, 0.05);
+}
+
+TEST(Segments, LinesBecomeOneSegmentEach) {
+  const cv::Mat img = DrawLines({30, 37, 44.5}, 0.02, 180, 10, 1.0);
+  const LinePeaks peaks = ExtractLinePeaks(img, LineExtractionOptions{});
+  const std::vector<Segment> segs = GroupIntoSegments(peaks, SegmentOptions{});
+  ASSERT_EQ(segs.size(), 3u);
+  for (const Segment& s : segs) EXPECT_GE(s.peaks.size(), 310u);
+}
+
+}  // namespace
+}  // namespace lasersnap
