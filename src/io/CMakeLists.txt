@@ -4,4 +4,4 @@ lasersnap_library(io
     rig_file.cc
     mesh_io.cc
     image_io.cc
-  DEPS lasersnap_core opencv_core opencv_imgcodecs)
+  DEPS lasersnap_core opencv_core opencv_imgproc opencv_imgcodecs)
