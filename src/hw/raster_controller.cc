@@ -98,7 +98,15 @@ std::string SerialRasterController::Command(const std::string& line) {
       }
     } catch (const HardwareError& e) {
       if (e.kind() != HwErrorKind::kDisconnected || attempt >= options_.retries) throw;
-      port_.Reconnect(options_.reconnect_timeout_ms);  // throws kDisconnected if gone for good
+      try {
+        port_.Reconnect(options_.reconnect_timeout_ms);
+      } catch (const HardwareError&) {
+        throw HardwareError(HwErrorKind::kDisconnected,
+                            "raster controller on " + port_.path() + " disappeared during '" +
+                                line + "' and did not come back within " +
+                                std::to_string(options_.reconnect_timeout_ms) +
+                                " ms: check the USB cable and power");
+      }
     }
   }
 }
