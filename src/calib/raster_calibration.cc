@@ -1,0 +1,613 @@
+#include "lasersnap/calib/raster_calibration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <sstream>
+
+#include <Eigen/Dense>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+
+namespace lasersnap::calib {
+
+namespace {
+
+constexpr double kRadToDeg = 180.0 / CV_PI;
+
+std::string Fixed(double value, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*f", digits, value);
+  return buf;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + static_cast<long>(mid)));
+  return m;
+}
+
+// A peak in both frames.
+struct FitPoint {
+  cv::Point2f pixel;  // distorted image position
+  double x = 0.0, y = 0.0;  // fit frame
+};
+
+// Least-squares polynomial y(t), t = (x - centre) / scale, on the points flagged in `use`.
+bool FitPolynomial(const std::vector<FitPoint>& pts, const std::vector<char>& use, int degree,
+                   double centre, double scale, std::vector<double>& coeffs) {
+  const int n_used = static_cast<int>(std::count(use.begin(), use.end(), 1));
+  if (n_used < degree + 2) return false;
+  Eigen::MatrixXd a(n_used, degree + 1);
+  Eigen::VectorXd b(n_used);
+  int row = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (!use[i]) continue;
+    const double t = (pts[i].x - centre) / scale;
+    double p = 1.0;
+    for (int k = 0; k <= degree; ++k) {
+      a(row, k) = p;
+      p *= t;
+    }
+    b(row) = pts[i].y;
+    ++row;
+  }
+  const Eigen::VectorXd c = a.colPivHouseholderQr().solve(b);
+  coeffs.assign(c.data(), c.data() + c.size());
+  return true;
+}
+
+double EvalPolynomial(const std::vector<double>& coeffs, double t) {
+  double y = 0.0;
+  for (size_t k = coeffs.size(); k-- > 0;) y = y * t + coeffs[k];
+  return y;
+}
+
+// Robust fit of one line: iterative rejection at reject_sigma robust sigmas (MAD), with a floor
+// so that clean data is not trimmed to nothing. Returns false when too few points remain.
+bool RobustLineFit(const std::vector<FitPoint>& pts, const WallLineOptions& options, double unit_px,
+                   double centre, double scale, std::vector<double>& coeffs, std::vector<char>& inlier) {
+  inlier.assign(pts.size(), 1);
+  if (!FitPolynomial(pts, inlier, options.fit_degree, centre, scale, coeffs)) return false;
+  const double floor_sigma = 0.03 / unit_px;  // 0.03 px: below the peak finder's precision
+  for (int it = 0; it < options.reject_iterations; ++it) {
+    std::vector<double> abs_res;
+    for (size_t i = 0; i < pts.size(); ++i) {
+      if (inlier[i]) abs_res.push_back(std::abs(pts[i].y - EvalPolynomial(coeffs, (pts[i].x - centre) / scale)));
+    }
+    const double sigma = std::max(1.4826 * Median(abs_res), floor_sigma);
+    const double limit = options.reject_sigma * sigma;
+    std::vector<char> next(pts.size(), 0);
+    for (size_t i = 0; i < pts.size(); ++i) {
+      next[i] = std::abs(pts[i].y - EvalPolynomial(coeffs, (pts[i].x - centre) / scale)) <= limit;
+    }
+    if (next == inlier) break;
+    std::vector<double> trial;
+    if (!FitPolynomial(pts, next, options.fit_degree, centre, scale, trial)) break;
+    inlier = next;
+    coeffs = trial;
+  }
+  return true;
+}
+
+}  // namespace
+
+double WallLine::EvaluateFit(double x) const { return EvalPolynomial(fit_coeffs, (x - fit_centre) / fit_scale); }
+
+void WallLineOptions::Check() const {
+  extraction.Check();
+  segments.Check();
+  if (!(min_coverage_fraction > 0.0 && min_coverage_fraction <= 1.0)) {
+    ThrowUsage("wall lines: min_coverage_fraction must be in (0, 1]");
+  }
+  if (fit_degree < 0 || fit_degree > 4) ThrowUsage("wall lines: fit degree must be 0-4");
+  if (!(reject_sigma > 1.0)) ThrowUsage("wall lines: reject_sigma must be above 1");
+  if (!(max_peak_distance_px > 0.0)) ThrowUsage("wall lines: max_peak_distance_px must be positive");
+  if (!(gap_factor > 1.0)) ThrowUsage("wall lines: gap_factor must be above 1");
+  if (min_lines < 1) ThrowUsage("wall lines: min_lines must be at least 1");
+  if (expected_lines && *expected_lines < 1) ThrowUsage("--num-lines must be at least 1");
+}
+
+WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& fit_camera,
+                                bool normalized, double axis_x, const WallLineOptions& options,
+                                const std::string& what) {
+  options.Check();
+  WallLines out;
+  out.image_size = peaks.image_size;
+  out.normalized = normalized;
+  out.axis_x = axis_x;
+  out.fit_unit_px = normalized ? fit_camera.fy() : 1.0;
+  out.num_peaks = static_cast<int>(peaks.Count());
+  const int width = peaks.image_size.width;
+
+  // Every peak in both frames, indexed per column for reassignment.
+  std::vector<cv::Point2d> pixels;
+  std::vector<int> column_start(static_cast<size_t>(width) + 1, 0);
+  for (int u = 0; u < width && u < static_cast<int>(peaks.columns.size()); ++u) {
+    column_start[static_cast<size_t>(u)] = static_cast<int>(pixels.size());
+    for (const LinePeak& p : peaks.columns[static_cast<size_t>(u)]) pixels.emplace_back(p.u, p.v);
+  }
+  for (int u = static_cast<int>(std::min<size_t>(peaks.columns.size(), static_cast<size_t>(width)));
+       u <= width; ++u) {
+    column_start[static_cast<size_t>(u)] = static_cast<int>(pixels.size());
+  }
+  std::vector<FitPoint> all(pixels.size());
+  {
+    const std::vector<cv::Point2d> fit =
+        normalized ? UndistortToNormalized(pixels, fit_camera) : pixels;
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      all[i].pixel = cv::Point2f(static_cast<float>(pixels[i].x), static_cast<float>(pixels[i].y));
+      all[i].x = fit[i].x;
+      all[i].y = fit[i].y;
+    }
+  }
+  const double unit_px = out.fit_unit_px;
+  const double fit_centre = normalized ? 0.0 : axis_x;
+  double fit_scale = 1.0;
+  {
+    // Half the image width in fit units keeps the polynomial well conditioned.
+    const std::vector<cv::Point2d> ends =
+        normalized ? UndistortToNormalized({{0.0, fit_camera.cy()}, {width - 1.0, fit_camera.cy()}}, fit_camera)
+                   : std::vector<cv::Point2d>{{0.0, 0.0}, {width - 1.0, 0.0}};
+    fit_scale = std::max(1e-9, 0.5 * std::abs(ends[1].x - ends[0].x));
+  }
+
+  // Segments give the initial grouping: cluster them by median height.
+  const std::vector<Segment> segments = GroupIntoSegments(peaks, options.segments);
+  out.num_segments = static_cast<int>(segments.size());
+  struct SegInfo {
+    double median_y;
+    std::vector<FitPoint> pts;
+  };
+  std::vector<SegInfo> seg_info;
+  {
+    std::vector<cv::Point2d> seg_pixels;
+    for (const Segment& s : segments) {
+      for (const LinePeak& p : s.peaks) seg_pixels.emplace_back(p.u, p.v);
+    }
+    const std::vector<cv::Point2d> seg_fit =
+        normalized ? UndistortToNormalized(seg_pixels, fit_camera) : seg_pixels;
+    size_t k = 0;
+    for (const Segment& s : segments) {
+      SegInfo info;
+      std::vector<double> ys;
+      for (size_t j = 0; j < s.peaks.size(); ++j, ++k) {
+        FitPoint fp;
+        fp.pixel = cv::Point2f(static_cast<float>(seg_pixels[k].x), static_cast<float>(seg_pixels[k].y));
+        fp.x = seg_fit[k].x;
+        fp.y = seg_fit[k].y;
+        info.pts.push_back(fp);
+        ys.push_back(fp.y);
+      }
+      info.median_y = Median(ys);
+      seg_info.push_back(std::move(info));
+    }
+  }
+  std::sort(seg_info.begin(), seg_info.end(),
+            [](const SegInfo& a, const SegInfo& b) { return a.median_y < b.median_y; });
+  const double tol = options.max_peak_distance_px / unit_px;
+  struct Cluster {
+    std::vector<FitPoint> pts;
+    double sum_wy = 0.0;
+    double mean() const { return sum_wy / static_cast<double>(pts.size()); }
+  };
+  std::vector<Cluster> clusters;
+  for (SegInfo& s : seg_info) {
+    if (clusters.empty() || std::abs(s.median_y - clusters.back().mean()) > tol) clusters.emplace_back();
+    Cluster& c = clusters.back();
+    for (const FitPoint& p : s.pts) {
+      c.pts.push_back(p);
+      c.sum_wy += s.median_y;
+    }
+  }
+
+  auto coverage_of = [&](const std::vector<FitPoint>& pts) {
+    std::vector<char> seen(static_cast<size_t>(std::max(1, width)), 0);
+    for (const FitPoint& p : pts) {
+      const int u = static_cast<int>(std::lround(p.pixel.x));
+      if (u >= 0 && u < width) seen[static_cast<size_t>(u)] = 1;
+    }
+    return static_cast<double>(std::count(seen.begin(), seen.end(), 1)) / std::max(1, width);
+  };
+
+  // First fit per long cluster.
+  std::vector<std::vector<double>> fits;
+  for (const Cluster& c : clusters) {
+    if (coverage_of(c.pts) < options.min_coverage_fraction) {
+      ++out.num_dropped_clusters;
+      continue;
+    }
+    std::vector<double> coeffs;
+    std::vector<char> inl;
+    if (!RobustLineFit(c.pts, options, unit_px, fit_centre, fit_scale, coeffs, inl)) {
+      ++out.num_dropped_clusters;
+      continue;
+    }
+    fits.push_back(coeffs);
+  }
+  std::sort(fits.begin(), fits.end(), [&](const std::vector<double>& a, const std::vector<double>& b) {
+    return EvalPolynomial(a, (axis_x - fit_centre) / fit_scale) < EvalPolynomial(b, (axis_x - fit_centre) / fit_scale);
+  });
+
+  // Reassign every peak to the nearest fitted line (within max_peak_distance_px), one peak per
+  // line and column, then refit robustly: peaks the segmentation left out come back.
+  std::vector<std::vector<FitPoint>> members(fits.size());
+  for (int u = 0; u < width; ++u) {
+    std::vector<double> best_dist(fits.size(), 1e300);
+    std::vector<int> best_idx(fits.size(), -1);
+    for (int i = column_start[static_cast<size_t>(u)]; i < column_start[static_cast<size_t>(u) + 1]; ++i) {
+      const FitPoint& p = all[static_cast<size_t>(i)];
+      int nearest = -1;
+      double nearest_dist = tol;
+      for (size_t l = 0; l < fits.size(); ++l) {
+        const double d = std::abs(p.y - EvalPolynomial(fits[l], (p.x - fit_centre) / fit_scale));
+        if (d <= nearest_dist) {
+          nearest_dist = d;
+          nearest = static_cast<int>(l);
+        }
+      }
+      if (nearest >= 0 && nearest_dist < best_dist[static_cast<size_t>(nearest)]) {
+        best_dist[static_cast<size_t>(nearest)] = nearest_dist;
+        best_idx[static_cast<size_t>(nearest)] = i;
+      }
+    }
+    for (size_t l = 0; l < fits.size(); ++l) {
+      if (best_idx[l] >= 0) members[l].push_back(all[static_cast<size_t>(best_idx[l])]);
+    }
+  }
+
+  for (size_t l = 0; l < fits.size(); ++l) {
+    WallLine line;
+    std::vector<char> inl;
+    if (!RobustLineFit(members[l], options, unit_px, fit_centre, fit_scale, line.fit_coeffs, inl)) continue;
+    line.fit_centre = fit_centre;
+    line.fit_scale = fit_scale;
+    std::vector<FitPoint> inlier_pts;
+    double sum_sq = 0.0;
+    for (size_t i = 0; i < members[l].size(); ++i) {
+      const FitPoint& p = members[l][i];
+      if (inl[i]) {
+        line.inliers_px.push_back(p.pixel);
+        inlier_pts.push_back(p);
+        const double r = (p.y - line.EvaluateFit(p.x)) * unit_px;
+        sum_sq += r * r;
+      } else {
+        line.outliers_px.push_back(p.pixel);
+      }
+    }
+    line.coverage_fraction = coverage_of(inlier_pts);
+    if (line.coverage_fraction < options.min_coverage_fraction) {
+      ++out.num_dropped_clusters;
+      continue;
+    }
+    line.residual_rms_px = std::sqrt(sum_sq / std::max<size_t>(1, line.inliers_px.size()));
+    line.y_at_axis = line.EvaluateFit(axis_x);
+    if (normalized) {
+      line.v_at_axis_px = ProjectToPixels({cv::Point3d(axis_x, line.y_at_axis, 1.0)}, fit_camera)[0].y;
+    } else {
+      line.v_at_axis_px = line.y_at_axis;
+    }
+    out.lines.push_back(std::move(line));
+  }
+  std::sort(out.lines.begin(), out.lines.end(),
+            [](const WallLine& a, const WallLine& b) { return a.y_at_axis < b.y_at_axis; });
+  // Two fits may have converged onto the same line: keep the better covered one.
+  for (size_t i = 1; i < out.lines.size();) {
+    if (std::abs(out.lines[i].y_at_axis - out.lines[i - 1].y_at_axis) * unit_px < options.max_peak_distance_px) {
+      const size_t drop = out.lines[i].coverage_fraction > out.lines[i - 1].coverage_fraction ? i - 1 : i;
+      out.lines.erase(out.lines.begin() + static_cast<long>(drop));
+      continue;
+    }
+    ++i;
+  }
+  for (size_t i = 0; i < out.lines.size(); ++i) out.lines[i].index = static_cast<int>(i);
+
+  // Counts and gaps.
+  const int n = static_cast<int>(out.lines.size());
+  if (n < options.min_lines) {
+    ThrowNothingToReconstruct(what + ": found " + std::to_string(n) + " laser line(s) across the wall, need at least " +
+                              std::to_string(options.min_lines) +
+                              " (laser on? wall lit too brightly? wall at the right distance?)");
+  }
+  if (n >= 3) {
+    std::vector<double> spacing(static_cast<size_t>(n - 1));
+    for (int i = 0; i + 1 < n; ++i) {
+      spacing[static_cast<size_t>(i)] = out.lines[static_cast<size_t>(i + 1)].y_at_axis -
+                                        out.lines[static_cast<size_t>(i)].y_at_axis;
+    }
+    for (int i = 0; i + 1 < n; ++i) {
+      std::vector<double> local;
+      for (int j = std::max(0, i - 4); j <= std::min(n - 2, i + 4); ++j) {
+        if (j != i) local.push_back(spacing[static_cast<size_t>(j)]);
+      }
+      const double expected = Median(local);
+      if (spacing[static_cast<size_t>(i)] > options.gap_factor * expected) {
+        const WallLine& a = out.lines[static_cast<size_t>(i)];
+        const WallLine& b = out.lines[static_cast<size_t>(i + 1)];
+        ThrowNothingToReconstruct(
+            what + ": a laser line is missing between lines " + std::to_string(i) + " and " +
+            std::to_string(i + 1) + " (rows " + Fixed(a.v_at_axis_px, 1) + " and " + Fixed(b.v_at_axis_px, 1) +
+            " px, spacing " + Fixed(spacing[static_cast<size_t>(i)] * unit_px, 1) + " px where about " +
+            Fixed(expected * unit_px, 1) +
+            " px is expected); the angles would be assigned to the wrong planes: retake the photo with every line visible");
+      }
+    }
+  }
+  if (options.expected_lines && n != *options.expected_lines) {
+    ThrowNothingToReconstruct(what + ": found " + std::to_string(n) + " laser lines but --num-lines says " +
+                              std::to_string(*options.expected_lines) +
+                              "; the top-most or bottom-most line is probably outside the photo: move the wall");
+  }
+  return out;
+}
+
+namespace {
+void CheckWallImage(const cv::Mat& wall_bgr, cv::Size expected, const std::string& what) {
+  if (wall_bgr.empty()) ThrowBadInput(what + ": image is empty or could not be decoded");
+  if (wall_bgr.type() != CV_8UC3) ThrowBadInput(what + ": expected an 8-bit colour image");
+  if (expected.area() > 0 && wall_bgr.size() != expected) {
+    ThrowBadInput(what + ": image is " + std::to_string(wall_bgr.cols) + "x" + std::to_string(wall_bgr.rows) +
+                  " but the camera file expects " + std::to_string(expected.width) + "x" +
+                  std::to_string(expected.height) + "; use the camera file of this camera setting");
+  }
+}
+}  // namespace
+
+WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
+                        const WallLineOptions& options, const std::string& what) {
+  options.Check();
+  CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
+  const LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
+  return FitWallLinesFromPeaks(peaks, camera, true, 0.0, options, what);
+}
+
+WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
+                                const WallLineOptions& options, const std::string& what) {
+  options.Check();
+  CheckWallImage(wall_bgr, cv::Size(), what);
+  const LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
+  CameraIntrinsics identity;
+  identity.image_width = wall_bgr.cols;
+  identity.image_height = wall_bgr.rows;
+  return FitWallLinesFromPeaks(peaks, identity, false, axis_column_px, options, what);
+}
+
+void RulerMarks::Check() const {
+  if (!std::isfinite(tick1_row_px) || !std::isfinite(tick2_row_px) ||
+      std::abs(tick2_row_px - tick1_row_px) < 5.0) {
+    ThrowUsage("--ruler-ticks: give two tick rows at least 5 px apart, e.g. --ruler-ticks 41.5,402");
+  }
+  if (!(tick_spacing_mm > 0.0) || !std::isfinite(tick_spacing_mm)) {
+    ThrowUsage("--tick-spacing-mm: the real distance between the two ticks must be positive (mm)");
+  }
+  if (!std::isfinite(axis_row_px)) ThrowUsage("--axis-row: must be a pixel row");
+  if (axis_column_px && !std::isfinite(*axis_column_px)) ThrowUsage("--axis-column: must be a pixel column");
+}
+
+namespace {
+void CheckGeometry(double wall_distance_mm, double baseline_d_mm, double offset_a_mm) {
+  if (!(wall_distance_mm > 0.0) || !std::isfinite(wall_distance_mm)) {
+    ThrowUsage("--wall-distance-mm: must be a positive distance in mm");
+  }
+  if (!std::isfinite(baseline_d_mm) || baseline_d_mm == 0.0) {
+    ThrowUsage("--baseline-mm: must be a non-zero distance in mm");
+  }
+  if (!std::isfinite(offset_a_mm)) ThrowUsage("--offset-mm: must be finite");
+  if (wall_distance_mm + offset_a_mm <= 0.0) ThrowUsage("--offset-mm: the wall must lie in front of the generator");
+}
+
+RasterCalibration FromTangents(const std::vector<double>& tangents, const std::vector<double>& residuals_px,
+                               double wall_distance_mm, double d, double a) {
+  RasterCalibration cal;
+  cal.raster.baseline_d_mm = d;
+  cal.raster.offset_a_mm = a;
+  WallResult wall;
+  wall.wall_distance_mm = wall_distance_mm;
+  wall.num_lines = static_cast<int>(tangents.size());
+  double sum_sq = 0.0;
+  for (size_t i = 0; i < tangents.size(); ++i) {
+    PlaneResult p;
+    p.angle_deg = std::atan(tangents[i]) * kRadToDeg;
+    p.residual_rms_px = residuals_px[i];
+    sum_sq += residuals_px[i] * residuals_px[i];
+    cal.raster.elevation_angles_deg.push_back(p.angle_deg);
+    cal.planes.push_back(p);
+  }
+  wall.rms_fit_px = std::sqrt(sum_sq / std::max<size_t>(1, tangents.size()));
+  cal.walls.push_back(wall);
+  return cal;
+}
+}  // namespace
+
+RasterCalibration AnglesFromWall(const WallLines& lines, double wall_distance_mm, double baseline_d_mm,
+                                 double offset_a_mm) {
+  CheckGeometry(wall_distance_mm, baseline_d_mm, offset_a_mm);
+  if (!lines.normalized) ThrowUsage("AnglesFromWall needs lines fitted with a camera file (FindWallLines)");
+  std::vector<double> tangents, residuals;
+  for (const WallLine& l : lines.lines) {
+    // Inverse of RasterRowOnWallNormalized: tan(theta) = (d - y_n Z) / (Z + a).
+    tangents.push_back((baseline_d_mm - l.y_at_axis * wall_distance_mm) / (wall_distance_mm + offset_a_mm));
+    residuals.push_back(l.residual_rms_px);
+  }
+  return FromTangents(tangents, residuals, wall_distance_mm, baseline_d_mm, offset_a_mm);
+}
+
+RasterCalibration AnglesFromRuler(const WallLines& lines, const RulerMarks& ruler, double wall_distance_mm,
+                                  double baseline_d_mm, double offset_a_mm) {
+  ruler.Check();
+  CheckGeometry(wall_distance_mm, baseline_d_mm, offset_a_mm);
+  if (lines.normalized) ThrowUsage("AnglesFromRuler needs lines fitted in pixels (FindWallLinesInPixels)");
+  const double mm_per_px = ruler.MmPerPixel();
+  std::vector<double> tangents, residuals;
+  for (const WallLine& l : lines.lines) {
+    const double y_on_wall_mm = (l.y_at_axis - ruler.axis_row_px) * mm_per_px;  // y down
+    tangents.push_back((baseline_d_mm - y_on_wall_mm) / (wall_distance_mm + offset_a_mm));
+    residuals.push_back(l.residual_rms_px);
+  }
+  RasterCalibration cal = FromTangents(tangents, residuals, wall_distance_mm, baseline_d_mm, offset_a_mm);
+  CameraIntrinsics cam;
+  cam.image_width = lines.image_size.width;
+  cam.image_height = lines.image_size.height;
+  const double f = wall_distance_mm / mm_per_px;
+  const double cx = ruler.axis_column_px.value_or((cam.image_width - 1) * 0.5);
+  cam.camera_matrix = cv::Matx33d(f, 0, cx, 0, f, ruler.axis_row_px, 0, 0, 1);
+  cam.distortion = {0, 0, 0, 0, 0};
+  cal.ruler_camera = cam;
+  return cal;
+}
+
+RasterCalibration FitRasterFromWalls(const std::vector<WallObservation>& walls, double baseline_d_init_mm,
+                                     double offset_a_init_mm) {
+  if (walls.size() < 2) ThrowUsage("fitting baseline and offset needs photos of the wall at two or more distances");
+  const size_t n_lines = walls[0].lines.lines.size();
+  double z_min = 1e300, z_max = -1e300;
+  for (size_t k = 0; k < walls.size(); ++k) {
+    CheckGeometry(walls[k].wall_distance_mm, baseline_d_init_mm, offset_a_init_mm);
+    if (!walls[k].lines.normalized) ThrowUsage("FitRasterFromWalls needs lines fitted with a camera file");
+    if (walls[k].lines.lines.size() != n_lines) {
+      ThrowNothingToReconstruct("wall photo " + std::to_string(k + 1) + " shows " +
+                                std::to_string(walls[k].lines.lines.size()) + " laser lines but wall photo 1 shows " +
+                                std::to_string(n_lines) + "; every photo must show all lines");
+    }
+    z_min = std::min(z_min, walls[k].wall_distance_mm);
+    z_max = std::max(z_max, walls[k].wall_distance_mm);
+  }
+  if (z_max - z_min < 20.0) {
+    ThrowUsage("--wall-distance-mm: the walls must be at least 20 mm apart in depth to fit baseline and offset");
+  }
+  const size_t n_walls = walls.size();
+  // Closed form: on each plane Y = c_i - t_i Z (c_i = d - t_i a), so y_n Z = c_i - t_i Z is linear in Z.
+  std::vector<double> t(n_lines), c(n_lines);
+  for (size_t i = 0; i < n_lines; ++i) {
+    double sz = 0, sy = 0, szz = 0, szy = 0;
+    for (const WallObservation& w : walls) {
+      const double z = w.wall_distance_mm, yz = w.lines.lines[i].y_at_axis * z;
+      sz += z;
+      sy += yz;
+      szz += z * z;
+      szy += z * yz;
+    }
+    const double nw = static_cast<double>(n_walls);
+    const double slope = (nw * szy - sz * sy) / (nw * szz - sz * sz);
+    t[i] = -slope;
+    c[i] = (sy - slope * sz) / nw;
+  }
+  double d = baseline_d_init_mm, a = offset_a_init_mm;
+  if (n_lines >= 2) {
+    // c_i = d - a t_i: straight line through (t_i, c_i).
+    Eigen::MatrixXd m(static_cast<long>(n_lines), 2);
+    Eigen::VectorXd b(static_cast<long>(n_lines));
+    for (size_t i = 0; i < n_lines; ++i) {
+      m(static_cast<long>(i), 0) = 1.0;
+      m(static_cast<long>(i), 1) = -t[i];
+      b(static_cast<long>(i)) = c[i];
+    }
+    const Eigen::Vector2d sol = m.colPivHouseholderQr().solve(b);
+    d = sol(0);
+    a = sol(1);
+  }
+  // Joint Gauss-Newton on the rows: r_ik = y_ik - (d - t_i (Z_k + a)) / Z_k.
+  const long n_params = static_cast<long>(n_lines) + 2;
+  const long n_res = static_cast<long>(n_lines * n_walls);
+  for (int it = 0; it < 10; ++it) {
+    Eigen::MatrixXd j = Eigen::MatrixXd::Zero(n_res, n_params);
+    Eigen::VectorXd r(n_res);
+    long row = 0;
+    for (size_t k = 0; k < n_walls; ++k) {
+      const double z = walls[k].wall_distance_mm;
+      for (size_t i = 0; i < n_lines; ++i, ++row) {
+        r(row) = walls[k].lines.lines[i].y_at_axis - (d - t[i] * (z + a)) / z;
+        j(row, 0) = -1.0 / z;
+        j(row, 1) = t[i] / z;
+        j(row, 2 + static_cast<long>(i)) = (z + a) / z;
+      }
+    }
+    const Eigen::VectorXd step = j.colPivHouseholderQr().solve(-r);
+    d += step(0);
+    a += step(1);
+    for (size_t i = 0; i < n_lines; ++i) t[i] += step(2 + static_cast<long>(i));
+    if (step.cwiseAbs().maxCoeff() < 1e-12) break;
+  }
+
+  RasterCalibration cal;
+  cal.fitted_baseline_offset = true;
+  cal.raster.baseline_d_mm = d;
+  cal.raster.offset_a_mm = a;
+  double axis_sq = 0.0;
+  std::vector<double> wall_sq(n_walls, 0.0);
+  for (size_t i = 0; i < n_lines; ++i) {
+    PlaneResult p;
+    p.angle_deg = std::atan(t[i]) * kRadToDeg;
+    // Distance of the common axis (Y = d, Z = -a) from plane i fitted alone (Y = c_i - t_i Z).
+    p.axis_residual_mm = (d + t[i] * (-a) - c[i]) / std::sqrt(1.0 + t[i] * t[i]);
+    double sq = 0.0;
+    for (size_t k = 0; k < n_walls; ++k) {
+      const double z = walls[k].wall_distance_mm;
+      const double res_px =
+          (walls[k].lines.lines[i].y_at_axis - (d - t[i] * (z + a)) / z) * walls[k].lines.fit_unit_px;
+      wall_sq[k] += res_px * res_px;
+      sq = std::max(sq, walls[k].lines.lines[i].residual_rms_px);
+    }
+    p.residual_rms_px = sq;
+    axis_sq += p.axis_residual_mm * p.axis_residual_mm;
+    cal.raster.elevation_angles_deg.push_back(p.angle_deg);
+    cal.planes.push_back(p);
+  }
+  cal.axis_rms_mm = std::sqrt(axis_sq / std::max<size_t>(1, n_lines));
+  for (size_t k = 0; k < n_walls; ++k) {
+    WallResult w;
+    w.wall_distance_mm = walls[k].wall_distance_mm;
+    w.num_lines = static_cast<int>(n_lines);
+    w.rms_fit_px = std::sqrt(wall_sq[k] / std::max<size_t>(1, n_lines));
+    cal.walls.push_back(w);
+  }
+  return cal;
+}
+
+std::string FormatRasterCalibrationReport(const RasterCalibration& cal) {
+  std::ostringstream out;
+  const RasterParams& r = cal.raster;
+  out << "raster calibration: " << r.elevation_angles_deg.size() << " laser planes, baseline d "
+      << Fixed(r.baseline_d_mm, 3) << " mm" << (cal.fitted_baseline_offset ? " (fitted)" : " (given)")
+      << ", offset a " << Fixed(r.offset_a_mm, 3) << " mm" << (cal.fitted_baseline_offset ? " (fitted)" : " (given)")
+      << "\n";
+  for (const WallResult& w : cal.walls) {
+    out << "wall at " << Fixed(w.wall_distance_mm, 1) << " mm: " << w.num_lines << " lines";
+    if (cal.fitted_baseline_offset) out << ", RMS row residual of the joint model " << Fixed(w.rms_fit_px, 3) << " px";
+    out << "\n";
+  }
+  if (cal.fitted_baseline_offset) {
+    out << "common axis: planes fitted one by one miss the common axis by " << Fixed(cal.axis_rms_mm, 3)
+        << " mm RMS (0 = the generator matches the paper's model of one common axis)\n";
+  }
+  if (cal.ruler_camera) {
+    const CameraIntrinsics& c = *cal.ruler_camera;
+    out << "ruler scale: focal length " << Fixed(c.fx(), 2) << " px, principal point (" << Fixed(c.cx(), 1) << ", "
+        << Fixed(c.cy(), 1) << "), no distortion model (calibrate the camera for better accuracy)\n";
+  }
+  out << "line  angle_deg  fit_residual_px" << (cal.fitted_baseline_offset ? "  axis_residual_mm" : "") << "\n";
+  double worst = 0.0;
+  for (size_t i = 0; i < cal.planes.size(); ++i) {
+    const PlaneResult& p = cal.planes[i];
+    char buf[128];
+    std::snprintf(buf, sizeof(buf), "%4zu  %9.4f  %15.3f", i, p.angle_deg, p.residual_rms_px);
+    out << buf;
+    if (cal.fitted_baseline_offset) {
+      std::snprintf(buf, sizeof(buf), "  %16.3f", p.axis_residual_mm);
+      out << buf;
+    }
+    out << "\n";
+    worst = std::max(worst, p.residual_rms_px);
+  }
+  if (worst > 0.5) out << "warning: some line fits exceed 0.5 px RMS: is the wall flat and evenly lit?\n";
+  return out.str();
+}
+
+}  // namespace lasersnap::calib

@@ -1,0 +1,2 @@
+lasersnap_test(calib camera_calibration SRCS camera_calibration_test.cc
+  DEPS lasersnap_calib lasersnap_sim)
