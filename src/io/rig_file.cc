@@ -91,6 +91,46 @@ int MaxFlowNesting(const std::string& text) {
   return max_depth;
 }
 
+// Line-level checks that keep cv::FileStorage (OpenCV 4.6) away from inputs it mishandles; each
+// was found by fuzzing (tests/fuzz/corpus/rig/crash_*):
+//  - a line starting with ':' (empty key) makes parseKey scan backwards over the indentation
+//    and throw std::length_error instead of a parse error;
+//  - a document whose first key is indented (" a: 1", or "--- a: 1") followed by less indented
+//    '-' lines makes the parser loop forever;
+//  - further documents ("---" / "..." after content) are not what a rig file holds.
+void CheckLayout(const std::string& text, size_t begin, const std::string& what) {
+  bool content_seen = false, document_marker_seen = false;
+  size_t line_no = 0, pos = begin;
+  while (pos < text.size()) {
+    size_t eol = text.find('\n', pos);
+    if (eol == std::string::npos) eol = text.size();
+    std::string line = text.substr(pos, eol - pos);
+    pos = eol + 1;
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t first = line.find_first_not_of(" \t");
+    if (first == std::string::npos || line[first] == '#') continue;  // blank or comment
+    const std::string where = "line " + std::to_string(line_no) + ": ";
+    if (line[first] == ':') BadFile(what, where + "a key is empty (the line starts with ':')");
+    const bool marker = line.compare(0, 3, "---") == 0 || line.compare(0, 3, "...") == 0;
+    if (!content_seen) {
+      if (line[0] == '%') continue;  // directive (%YAML:1.0)
+      if (marker && !document_marker_seen) {
+        const size_t rest = line.find_first_not_of(" \t", 3);
+        if (rest != std::string::npos && line[rest] != '#') {
+          BadFile(what, where + "put the first key on its own line after '---'");
+        }
+        document_marker_seen = true;
+        continue;
+      }
+      if (first != 0) BadFile(what, where + "the top-level keys must start in the first column");
+      content_seen = true;
+    } else if (marker) {
+      BadFile(what, where + "a rig file holds one YAML document; remove the second '---' / '...'");
+    }
+  }
+}
+
 // Checks the raw bytes and returns the text to hand to cv::FileStorage (with a %YAML header,
 // which FileStorage needs to recognise YAML in memory).
 std::string PrepareText(const std::string& text, const std::string& what) {
@@ -112,6 +152,7 @@ std::string PrepareText(const std::string& text, const std::string& what) {
     if (c != ' ' && c != '\n' && c != '\r' && c != '\t') blank = false;
   }
   if (blank) BadFile(what, "the file is empty");
+  CheckLayout(text, begin, what);
   if (MaxFlowNesting(text) > kMaxNesting) {
     BadFile(what, "brackets nested more than " + std::to_string(kMaxNesting) + " deep");
   }
@@ -138,6 +179,10 @@ cv::FileStorage OpenYaml(const std::string& text, const std::string& what) {
     fs.open(prepared, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   } catch (const cv::Exception& e) {
     BadFile(what, "YAML syntax error (" + CvMessage(e) + "); check indentation and brackets");
+  } catch (const std::exception& e) {
+    // OpenCV 4.6's YAML parser lets std::length_error escape on some malformed keys (e.g. an
+    // empty key inside a flow map, "{ : 1}"); it is thrown before anything is written.
+    BadFile(what, std::string("YAML syntax error (cv::FileStorage: ") + e.what() + ")");
   }
   if (!fs.isOpened()) BadFile(what, "cv::FileStorage could not parse it as YAML");
   return fs;
@@ -483,6 +528,10 @@ Rig ParseRigYaml(const std::string& yaml_text, const std::string& what) {
     rig = ParseRoot(fs.root(), what);
   } catch (const cv::Exception& e) {
     BadFile(what, "cv::FileStorage failed (" + CvMessage(e) + ")");
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    BadFile(what, std::string("cv::FileStorage failed (") + e.what() + ")");
   }
   ValidateRig(rig, what);
   rig.source_yaml = yaml_text;

@@ -320,6 +320,13 @@ std::vector<BadCase> BadCases() {
       {"deep_brackets", Replace(v, "[ 24.0, 23.5, 23.0 ]", std::string(10000, '[') + std::string(10000, ']')),
        "nested more than"},
       {"bad_indent", Replace(v, "   offset_a_mm: 0.\n", "      offset_a_mm: 0.\n"), "not a valid rig file"},
+      // inputs on which OpenCV 4.6's parser throws std::length_error (found by fuzzing)
+      {"empty_indented_key", Replace(v, "   offset_a_mm: 0.\n", "   :offset_a_mm: 0.\n"), "line 17: a key is empty"},
+      {"empty_flow_key", Replace(v, "laser_plane: [ 0., 0.6, 0.8, -100. ]", "laser_plane: { : 1 }"), "YAML syntax error"},
+      // inputs on which OpenCV 4.6's parser loops forever (found by fuzzing)
+      {"indented_root", "%YAML:1.0\n---\n s: 1\n-1\n-x\n", "line 3: the top-level keys must start in the first column"},
+      {"key_on_marker_line", "%YAML:1.0\n--- s: 1\n-1\n-x\n", "line 2: put the first key on its own line"},
+      {"second_document", v + "---\nimage_width: 320\n", "holds one YAML document"},
       // empty / garbage
       {"empty", "", "the file is empty"},
       {"blank", " \n\n\t\n", "the file is empty"},

@@ -1,0 +1,1 @@
+{ "image_width": 640, "image_height": 480 }
