@@ -1,0 +1,306 @@
+#include "image_view.h"
+
+#include <QGraphicsPathItem>
+#include <QGraphicsPixmapItem>
+#include <QGraphicsScene>
+#include <QGraphicsSimpleTextItem>
+#include <QMouseEvent>
+#include <QPainterPath>
+#include <QPen>
+#include <QScrollBar>
+#include <QWheelEvent>
+
+#include <cmath>
+#include <map>
+
+namespace lasersnap::gui {
+namespace {
+
+QPointF ScenePoint(double u, double v) { return QPointF(u + 0.5, v + 0.5); }
+
+QPen CosmeticPen(const QColor& color, double width, Qt::PenStyle style = Qt::SolidLine) {
+  QPen pen(color, width, style, Qt::RoundCap, Qt::RoundJoin);
+  pen.setCosmetic(true);  // the same thickness on screen at every zoom
+  return pen;
+}
+
+}  // namespace
+
+const char* OverlayName(Overlay overlay) {
+  switch (overlay) {
+    case Overlay::kPeaks: return "Extracted peaks";
+    case Overlay::kSegments: return "Segments by line";
+    case Overlay::kReferenceColumn: return "Reference column";
+    case Overlay::kFilled: return "Filled gaps";
+    case Overlay::kOutliers: return "Removed outliers";
+  }
+  return "";
+}
+
+QColor OverlayColor(Overlay overlay) {
+  switch (overlay) {
+    case Overlay::kPeaks: return QColor(255, 236, 64);
+    case Overlay::kSegments: return QColor(80, 200, 255);
+    case Overlay::kReferenceColumn: return QColor(0, 255, 255);
+    case Overlay::kFilled: return QColor(60, 255, 90);
+    case Overlay::kOutliers: return QColor(255, 40, 200);
+  }
+  return Qt::white;
+}
+
+QColor LineColor(int line_id) {
+  if (line_id < 0) return QColor(150, 150, 150);
+  // Golden-ratio hue steps: neighbouring lines are far apart on the colour wheel.
+  const double hue = std::fmod(0.13 + line_id * 0.618033988749895, 1.0);
+  return QColor::fromHsvF(hue, 0.85, 1.0);
+}
+
+ImageView::ImageView(QWidget* parent) : QGraphicsView(parent) {
+  setScene(new QGraphicsScene(this));
+  setBackgroundBrush(QColor(38, 40, 46));
+  setRenderHint(QPainter::Antialiasing);
+  setRenderHint(QPainter::SmoothPixmapTransform, false);  // see the pixels when zoomed in
+  setDragMode(QGraphicsView::ScrollHandDrag);
+  setTransformationAnchor(QGraphicsView::AnchorUnderMouse);
+  setMouseTracking(true);
+  setFrameShape(QFrame::NoFrame);
+  visible_.fill(true);
+  photo_ = scene()->addPixmap(QPixmap());
+  photo_->setZValue(0);
+  placeholder_ = scene()->addSimpleText(QString());
+  placeholder_->setBrush(QColor(200, 200, 205));
+  QFont font = placeholder_->font();
+  font.setPointSizeF(font.pointSizeF() * 1.3);
+  placeholder_->setFont(font);
+}
+
+void ImageView::SetPlaceholderText(const QString& text) {
+  placeholder_->setText(text);
+  placeholder_->setVisible(!HasImage());
+  if (!HasImage()) {
+    scene()->setSceneRect(placeholder_->boundingRect().adjusted(-20, -20, 20, 20));
+    centerOn(placeholder_);
+  }
+}
+
+void ImageView::SetImage(const QImage& image) {
+  if (image.size() != image_size_) ClearOverlays();
+  image_size_ = image.size();
+  photo_->setPixmap(QPixmap::fromImage(image));
+  placeholder_->setVisible(image.isNull());
+  if (!image.isNull()) scene()->setSceneRect(QRectF(QPointF(0, 0), QSizeF(image.size())));
+  fit_ = true;
+  FitToWindow();
+}
+
+void ImageView::ClearLayer(Overlay overlay) {
+  auto& items = layers_[static_cast<int>(overlay)];
+  for (QGraphicsItem* item : items) {
+    scene()->removeItem(item);
+    delete item;
+  }
+  items.clear();
+  counts_[static_cast<int>(overlay)] = 0;
+}
+
+void ImageView::AddToLayer(Overlay overlay, QGraphicsItem* item, int elements) {
+  const int i = static_cast<int>(overlay);
+  item->setZValue(10 + i);
+  item->setVisible(visible_[i]);
+  scene()->addItem(item);
+  layers_[i].push_back(item);
+  counts_[i] += elements;
+}
+
+void ImageView::ClearOverlays() {
+  for (int i = 0; i < kNumOverlays; ++i) ClearLayer(static_cast<Overlay>(i));
+  SetMarks({}, Qt::white, 0);
+  SetPolylines({}, {});
+}
+
+void ImageView::SetPeaks(const LinePeaks& peaks) {
+  ClearLayer(Overlay::kPeaks);
+  // Each peak is a short tick across the line at its sub-pixel row.
+  QPainterPath path;
+  int n = 0;
+  for (const auto& column : peaks.columns) {
+    for (const LinePeak& p : column) {
+      const QPointF c = ScenePoint(p.u, p.v);
+      path.moveTo(c - QPointF(0.0, 0.45));
+      path.lineTo(c + QPointF(0.0, 0.45));
+      ++n;
+    }
+  }
+  auto* item = new QGraphicsPathItem(path);
+  QPen pen(OverlayColor(Overlay::kPeaks), 0.8);  // scene units: a tick per column
+  item->setPen(pen);
+  AddToLayer(Overlay::kPeaks, item, n);
+}
+
+void ImageView::SetSegments(const std::vector<Segment>& segments) {
+  ClearLayer(Overlay::kSegments);
+  std::map<int, QPainterPath> by_line;  // one path (one colour) per line id
+  for (const Segment& s : segments) {
+    if (s.peaks.empty()) continue;
+    QPainterPath& path = by_line[s.line_id];
+    path.moveTo(ScenePoint(s.peaks.front().u, s.peaks.front().v));
+    for (size_t i = 1; i < s.peaks.size(); ++i) {
+      path.lineTo(ScenePoint(s.peaks[i].u, s.peaks[i].v));
+    }
+  }
+  for (auto& [line_id, path] : by_line) {
+    auto* item = new QGraphicsPathItem(path);
+    item->setPen(line_id < 0 ? CosmeticPen(LineColor(-1), 1.5, Qt::DotLine)
+                             : CosmeticPen(LineColor(line_id), 2.0));
+    item->setToolTip(line_id < 0 ? QStringLiteral("unlabelled (dropped)")
+                                 : QStringLiteral("line %1").arg(line_id));
+    AddToLayer(Overlay::kSegments, item, 0);
+  }
+  counts_[static_cast<int>(Overlay::kSegments)] = static_cast<int>(segments.size());
+}
+
+void ImageView::SetReferenceColumn(int u) {
+  ClearLayer(Overlay::kReferenceColumn);
+  if (u < 0 || image_size_.isEmpty()) return;
+  QPainterPath path;
+  path.moveTo(u + 0.5, 0);
+  path.lineTo(u + 0.5, image_size_.height());
+  auto* item = new QGraphicsPathItem(path);
+  item->setPen(CosmeticPen(OverlayColor(Overlay::kReferenceColumn), 1.5, Qt::DashLine));
+  item->setToolTip(QStringLiteral("reference column u = %1").arg(u));
+  AddToLayer(Overlay::kReferenceColumn, item, 1);
+}
+
+void ImageView::SetFilledSamples(const std::vector<Sample3D>& samples) {
+  ClearLayer(Overlay::kFilled);
+  QPainterPath path;
+  for (const Sample3D& s : samples) {
+    const QPointF c = ScenePoint(s.pixel[0], s.pixel[1]);
+    path.addEllipse(c, 1.2, 1.2);
+  }
+  auto* item = new QGraphicsPathItem(path);
+  item->setPen(CosmeticPen(OverlayColor(Overlay::kFilled), 1.2));
+  AddToLayer(Overlay::kFilled, item, static_cast<int>(samples.size()));
+}
+
+void ImageView::SetRemovedOutliers(const std::vector<Sample3D>& samples) {
+  ClearLayer(Overlay::kOutliers);
+  QPainterPath path;
+  for (const Sample3D& s : samples) {
+    const QPointF c = ScenePoint(s.pixel[0], s.pixel[1]);
+    path.moveTo(c + QPointF(-2.0, -2.0));
+    path.lineTo(c + QPointF(2.0, 2.0));
+    path.moveTo(c + QPointF(-2.0, 2.0));
+    path.lineTo(c + QPointF(2.0, -2.0));
+  }
+  auto* item = new QGraphicsPathItem(path);
+  item->setPen(CosmeticPen(OverlayColor(Overlay::kOutliers), 1.6));
+  AddToLayer(Overlay::kOutliers, item, static_cast<int>(samples.size()));
+}
+
+void ImageView::SetMarks(const std::vector<QPointF>& pixels, const QColor& color,
+                         double radius_px) {
+  for (QGraphicsItem* item : marks_) {
+    scene()->removeItem(item);
+    delete item;
+  }
+  marks_.clear();
+  if (pixels.empty()) return;
+  QPainterPath path;
+  for (const QPointF& p : pixels) {
+    const QPointF c = ScenePoint(p.x(), p.y());
+    path.addEllipse(c, radius_px, radius_px);
+    path.moveTo(c - QPointF(radius_px * 0.5, 0));
+    path.lineTo(c + QPointF(radius_px * 0.5, 0));
+    path.moveTo(c - QPointF(0, radius_px * 0.5));
+    path.lineTo(c + QPointF(0, radius_px * 0.5));
+  }
+  auto* item = new QGraphicsPathItem(path);
+  item->setPen(CosmeticPen(color, 2.0));
+  item->setZValue(30);
+  scene()->addItem(item);
+  marks_.push_back(item);
+}
+
+void ImageView::SetPolylines(const std::vector<std::vector<QPointF>>& lines,
+                             const std::vector<QColor>& colors) {
+  for (QGraphicsItem* item : polylines_) {
+    scene()->removeItem(item);
+    delete item;
+  }
+  polylines_.clear();
+  for (size_t i = 0; i < lines.size(); ++i) {
+    if (lines[i].empty()) continue;
+    QPainterPath path;
+    path.moveTo(ScenePoint(lines[i][0].x(), lines[i][0].y()));
+    for (size_t k = 1; k < lines[i].size(); ++k) {
+      path.lineTo(ScenePoint(lines[i][k].x(), lines[i][k].y()));
+    }
+    auto* item = new QGraphicsPathItem(path);
+    item->setPen(CosmeticPen(i < colors.size() ? colors[i] : LineColor(static_cast<int>(i)), 2.0));
+    item->setZValue(25);
+    scene()->addItem(item);
+    polylines_.push_back(item);
+  }
+}
+
+void ImageView::SetOverlayVisible(Overlay overlay, bool visible) {
+  const int i = static_cast<int>(overlay);
+  visible_[i] = visible;
+  for (QGraphicsItem* item : layers_[i]) item->setVisible(visible);
+}
+
+bool ImageView::IsOverlayVisible(Overlay overlay) const {
+  return visible_[static_cast<int>(overlay)];
+}
+
+int ImageView::OverlayElementCount(Overlay overlay) const {
+  return counts_[static_cast<int>(overlay)];
+}
+
+void ImageView::FitToWindow() {
+  if (!HasImage()) return;
+  fit_ = true;
+  fitInView(QRectF(QPointF(0, 0), QSizeF(image_size_)), Qt::KeepAspectRatio);
+}
+
+void ImageView::ZoomBy(double factor) {
+  fit_ = false;
+  scale(factor, factor);
+}
+
+void ImageView::wheelEvent(QWheelEvent* event) {
+  const double steps = event->angleDelta().y() / 120.0;
+  if (steps != 0.0) ZoomBy(std::pow(1.2, steps));
+  event->accept();
+}
+
+void ImageView::resizeEvent(QResizeEvent* event) {
+  QGraphicsView::resizeEvent(event);
+  if (fit_) FitToWindow();
+}
+
+void ImageView::mouseMoveEvent(QMouseEvent* event) {
+  QGraphicsView::mouseMoveEvent(event);
+  if (!HasImage()) return;
+  const QPointF s = mapToScene(event->pos());
+  const bool inside = s.x() >= 0 && s.y() >= 0 && s.x() < image_size_.width() &&
+                      s.y() < image_size_.height();
+  emit pixelHovered(inside, s.x() - 0.5, s.y() - 0.5);
+}
+
+void ImageView::mousePressEvent(QMouseEvent* event) {
+  press_pos_ = event->pos();
+  QGraphicsView::mousePressEvent(event);
+}
+
+void ImageView::mouseReleaseEvent(QMouseEvent* event) {
+  QGraphicsView::mouseReleaseEvent(event);
+  if (event->button() == Qt::LeftButton && HasImage() &&
+      (event->pos() - press_pos_).manhattanLength() < 4) {
+    const QPointF s = mapToScene(event->pos());
+    emit pixelClicked(s.x() - 0.5, s.y() - 0.5);
+  }
+}
+
+}  // namespace lasersnap::gui
