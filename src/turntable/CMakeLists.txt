@@ -1,3 +1,12 @@
-# Placeholder until the layer's issue lands: an empty interface target keeps dependents linking.
-add_library(lasersnap_turntable INTERFACE)
-target_include_directories(lasersnap_turntable INTERFACE ${PROJECT_SOURCE_DIR}/include)
+# The turntable scanner (issue 7): frame processing, merge + mesh, calibration, two-laser
+# agreement, FabScanPi import. CGAL headers are confined to surface_cgal.cc.
+find_package(CGAL 5 REQUIRED)
+lasersnap_library(turntable
+  SRCS
+    frame_processing.cc
+    surface.cc
+    surface_cgal.cc
+    scan.cc
+  DEPS lasersnap_core lasersnap_io opencv_core opencv_imgproc opencv_calib3d Eigen3::Eigen
+  PRIVATE_DEPS CGAL::CGAL)
+target_compile_definitions(lasersnap_turntable PRIVATE CGAL_EIGEN3_ENABLED)

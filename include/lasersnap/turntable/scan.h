@@ -1,0 +1,69 @@
+// A whole turntable scan from frames (issue 7, parts 1-2; SPEC section 4 `lasersnap turntable`):
+// frames in file-name order -> ProcessFrame each (in parallel) -> MergeAndOrient ->
+// ReconstructSurface. Entry point for the CLI, the hardware scan command, the GUI and the bench.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "lasersnap/core/mesh.h"
+#include "lasersnap/core/progress.h"
+#include "lasersnap/core/rig.h"
+#include "lasersnap/turntable/frame_processing.h"
+#include "lasersnap/turntable/surface.h"
+
+namespace lasersnap::turntable {
+
+// The images of `dir` (.png .jpg .jpeg .tif .tiff .bmp, case-insensitive) in file-name order.
+// Throws Error(kBadInput) naming `option` when the folder is missing or holds no image.
+std::vector<std::filesystem::path> ListFrameFiles(const std::filesystem::path& dir,
+                                                  const std::string& option);
+
+// One laser view of a frame: which plane lit it and where in the image its line may be.
+struct LaserView {
+  int laser_index = 0;
+  int u_begin = 0;  // column range searched (two lines in one frame: split at a column)
+  int u_end = 0;    // 0 = image width
+};
+
+struct ScanOptions {
+  FrameOptions frame;
+  MergeOptions merge;
+  SurfaceOptions surface;
+  std::vector<LaserView> lasers{LaserView{}};  // one entry per line in each frame
+  int frame_stride = 1;      // use every n-th frame (frame index k stays the file's position)
+  bool allow_rescale = false;
+  bool points_only = false;  // stop after merging (no surface)
+  void Check() const;
+};
+
+struct ScanResult {
+  std::vector<ScanPoint> points;  // all frames, object frame
+  OrientedCloud cloud;            // merged, oriented
+  MergeStats merge_stats;
+  Mesh mesh;                      // empty faces with points_only
+  std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
+  int frames_used = 0;
+};
+
+// Frames already in memory (raw photos as taken: rotation is applied here). color_frames: the
+// matching laser-off frames, or empty. Frame i has table angle i * step_deg.
+ScanResult ScanFromImages(const std::vector<cv::Mat>& frames, const std::vector<cv::Mat>& color_frames,
+                          const Rig& rig, const ScanOptions& options, ProgressSink* progress = nullptr);
+
+// Frames from files (read lazily, a few at a time, so 400 large frames do not fill memory).
+ScanResult ScanFromFiles(const std::vector<std::filesystem::path>& frames,
+                         const std::vector<std::filesystem::path>& color_frames, const Rig& rig,
+                         const ScanOptions& options, ProgressSink* progress = nullptr);
+
+// Points to a mesh with vertices only (PLY --points-only), colours and normals kept.
+Mesh CloudAsMesh(const OrientedCloud& cloud);
+
+// JSON summary: counts, topology, per-stage timings in ms.
+std::string ScanReportJson(const ScanResult& result);
+
+}  // namespace lasersnap::turntable

@@ -1,0 +1,234 @@
+#include "lasersnap/turntable/frame_processing.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+
+namespace lasersnap::turntable {
+
+void RowLineOptions::Check() const {
+  if (laser_channel < 0 || laser_channel > 2) ThrowUsage("laser channel must be 0, 1 or 2 (BGR)");
+  if (!(threshold >= 0.0 && threshold <= 255.0)) ThrowUsage("--threshold must be in [0, 255]");
+  if (smooth_kernel_px < 1 || smooth_kernel_px % 2 == 0 || smooth_kernel_px > 31) {
+    ThrowUsage("line smoothing kernel must be an odd number of pixels in [1, 31]");
+  }
+  if (window_half_px < 1 || window_half_px > 30) ThrowUsage("line window must be 1-30 pixels");
+  if (!(max_line_width_px > 0.0)) ThrowUsage("maximum line width must be positive");
+  if (u_begin < 0) ThrowUsage("line search column range must start at >= 0");
+  if (row_step < 1) ThrowUsage("row step must be >= 1");
+}
+
+void RoiOptions::Check() const {
+  if (!(radius_mm > 0.0) || !std::isfinite(radius_mm)) ThrowUsage("--roi-radius-mm must be positive");
+  if (!(max_height_mm > min_height_mm)) ThrowUsage("ROI maximum height must exceed the minimum");
+  if (!std::isfinite(table_height_mm)) ThrowUsage("table height must be finite");
+}
+
+void FrameOptions::Check() const {
+  line.Check();
+  roi.Check();
+}
+
+std::vector<RowCentre> ExtractRowCentres(const cv::Mat& laser_bgr, const RowLineOptions& o) {
+  o.Check();
+  if (laser_bgr.empty() || laser_bgr.type() != CV_8UC3) {
+    ThrowBadInput("laser frame must be a non-empty 8-bit colour image");
+  }
+  const int width = laser_bgr.cols;
+  const int u0 = std::clamp(o.u_begin, 0, width);
+  const int u1 = o.u_end <= 0 ? width : std::clamp(o.u_end, 0, width);
+  std::vector<RowCentre> out;
+  if (u1 - u0 < 3) return out;
+
+  // 1D Gaussian weights along the row.
+  const int half_k = o.smooth_kernel_px / 2;
+  std::vector<float> kernel(o.smooth_kernel_px, 1.f);
+  if (half_k > 0) {
+    const double sigma = 0.3 * ((o.smooth_kernel_px - 1) * 0.5 - 1) + 0.8;  // OpenCV's rule
+    double sum = 0;
+    for (int i = -half_k; i <= half_k; ++i) {
+      kernel[i + half_k] = static_cast<float>(std::exp(-i * i / (2 * sigma * sigma)));
+      sum += kernel[i + half_k];
+    }
+    for (float& k : kernel) k = static_cast<float>(k / sum);
+  }
+
+  const int n = u1 - u0;
+  std::vector<float> raw(n), smooth(n);
+  out.reserve(laser_bgr.rows / o.row_step);
+  for (int v = 0; v < laser_bgr.rows; v += o.row_step) {
+    const cv::Vec3b* row = laser_bgr.ptr<cv::Vec3b>(v);
+    for (int i = 0; i < n; ++i) {
+      const cv::Vec3b& p = row[u0 + i];
+      float value = p[o.laser_channel];
+      if (o.subtract_other_channels) {
+        float other = 0.f;
+        for (int c = 0; c < 3; ++c) {
+          if (c != o.laser_channel) other = std::max<float>(other, p[c]);
+        }
+        value = std::max(0.f, value - other);
+      }
+      raw[i] = value;
+    }
+    // Smoothing (clamped borders) and the peak.
+    int best = -1;
+    float best_value = static_cast<float>(o.threshold);
+    for (int i = 0; i < n; ++i) {
+      float s = 0.f;
+      for (int k = -half_k; k <= half_k; ++k) {
+        s += kernel[k + half_k] * raw[std::clamp(i + k, 0, n - 1)];
+      }
+      smooth[i] = s;
+      if (s >= best_value) {
+        // Ties keep the first; plateaus are centred by the centre of mass below.
+        if (s > best_value || best < 0) {
+          best_value = s;
+          best = i;
+        }
+      }
+    }
+    if (best < 0) continue;
+    // Width test: the run above half the peak (relative to the row's background).
+    const float half = 0.5f * best_value;
+    int left = best, right = best;
+    while (left > 0 && smooth[left - 1] > half) --left;
+    while (right < n - 1 && smooth[right + 1] > half) ++right;
+    if (right - left + 1 > o.max_line_width_px) continue;
+    // Centre of mass of the raw profile above its local background, in a window that is
+    // re-centred once on the first estimate (a window centred on the integer peak biases the
+    // estimate toward it).
+    double centre = best;
+    for (int pass = 0; pass < 2; ++pass) {
+      const double lo = centre - o.window_half_px, hi = centre + o.window_half_px;
+      const int i0 = std::max(0, static_cast<int>(std::floor(lo)));
+      const int i1 = std::min(n - 1, static_cast<int>(std::ceil(hi)));
+      float background = std::min(smooth[i0], smooth[i1]);
+      double sw = 0, swx = 0;
+      for (int i = i0; i <= i1; ++i) {
+        // Fractional weight for the two border pixels keeps the window exactly symmetric.
+        double frac = 1.0;
+        if (i < lo + 0.5) frac = std::clamp(i + 0.5 - lo, 0.0, 1.0);
+        if (i > hi - 0.5) frac = std::min(frac, std::clamp(hi + 0.5 - i, 0.0, 1.0));
+        const double w = frac * std::max(0.f, smooth[i] - background);
+        sw += w;
+        swx += w * i;
+      }
+      if (sw <= 0) break;
+      centre = swx / sw;
+    }
+    out.push_back({static_cast<float>(u0 + centre), v, best_value});
+  }
+  return out;
+}
+
+cv::Matx33d AxisAngleRotation(const cv::Vec3d& unit_axis, double angle_rad) {
+  cv::Vec3d rvec = unit_axis * angle_rad;
+  cv::Matx33d r;
+  cv::Rodrigues(rvec, r);
+  return r;
+}
+
+RigidTransform ObjectFromCamAtFrame(const TurntableParams& tt, double frame_index) {
+  const double theta = frame_index * tt.step_deg * CV_PI / 180.0;
+  const cv::Vec3d axis = tt.axis_direction_in_cam / cv::norm(tt.axis_direction_in_cam);
+  RigidTransform t;
+  t.rotation = AxisAngleRotation(axis, -theta);
+  t.translation_mm = tt.axis_point_in_cam_mm - t.rotation * tt.axis_point_in_cam_mm;
+  return t;
+}
+
+cv::Vec3d TableUp(const TurntableParams& tt) {
+  cv::Vec3d a = tt.axis_direction_in_cam / cv::norm(tt.axis_direction_in_cam);
+  return a[1] <= 0 ? a : -a;
+}
+
+std::optional<cv::Vec3d> IntersectRayWithPlane(const cv::Vec2d& xy, const LaserPlane& plane) {
+  const cv::Vec3d ray(xy[0], xy[1], 1.0);
+  const double denom = plane.normal_in_cam.dot(ray);
+  if (std::abs(denom) < 1e-9) return std::nullopt;
+  const double t = -plane.c_mm / denom;
+  if (!(t > 0.0)) return std::nullopt;
+  return ray * t;
+}
+
+std::vector<ScanPoint> TriangulateCentres(const std::vector<RowCentre>& centres,
+                                          const cv::Mat& color_bgr, const Rig& rig,
+                                          int laser_index, double frame_index,
+                                          const FrameOptions& options,
+                                          std::vector<cv::Vec3d>* points_in_cam_mm) {
+  if (!rig.turntable) ThrowBadInput("rig has no turntable section (axis and step)");
+  if (laser_index < 0 || laser_index >= static_cast<int>(rig.laser_planes.size())) {
+    ThrowUsage("--laser " + std::to_string(laser_index) + " is out of range: the rig has " +
+               std::to_string(rig.laser_planes.size()) + " laser plane(s)");
+  }
+  const LaserPlane& plane = rig.laser_planes[laser_index];
+  const TurntableParams& tt = *rig.turntable;
+  std::vector<cv::Point2d> pixels;
+  pixels.reserve(centres.size());
+  for (const RowCentre& c : centres) pixels.emplace_back(c.u, c.v);
+  std::vector<cv::Point2d> normalized;
+  if (options.undistort) {
+    normalized = UndistortToNormalized(pixels, rig.camera);
+  } else {
+    normalized.resize(pixels.size());
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      normalized[i] = {(pixels[i].x - rig.camera.cx()) / rig.camera.fx(),
+                       (pixels[i].y - rig.camera.cy()) / rig.camera.fy()};
+    }
+  }
+  const RigidTransform object_from_cam = ObjectFromCamAtFrame(tt, frame_index);
+  const cv::Vec3d camera_in_object = object_from_cam.Apply(cv::Vec3d(0, 0, 0));
+  const cv::Vec3d up = TableUp(tt);
+  const cv::Vec3d axis = tt.axis_direction_in_cam / cv::norm(tt.axis_direction_in_cam);
+  const bool has_color = !color_bgr.empty() && color_bgr.type() == CV_8UC3;
+  std::vector<ScanPoint> out;
+  out.reserve(centres.size());
+  for (size_t i = 0; i < centres.size(); ++i) {
+    const auto x_cam = IntersectRayWithPlane({normalized[i].x, normalized[i].y}, plane);
+    if (!x_cam) continue;
+    if (points_in_cam_mm != nullptr) points_in_cam_mm->push_back(*x_cam);
+    if (options.roi.enabled) {
+      // The ROI is fixed to the table, so it is tested in the camera frame of this frame.
+      const cv::Vec3d rel = *x_cam - tt.axis_point_in_cam_mm;
+      const double h = up.dot(rel) - options.roi.table_height_mm;
+      const cv::Vec3d radial = rel - axis * axis.dot(rel);
+      if (!(h > options.roi.min_height_mm && h < options.roi.max_height_mm &&
+            cv::norm(radial) < options.roi.radius_mm)) {
+        continue;
+      }
+    }
+    ScanPoint p;
+    p.point_in_object_mm = cv::Vec3f(object_from_cam.Apply(*x_cam));
+    p.camera_in_object_mm = cv::Vec3f(camera_in_object);
+    p.pixel = cv::Vec2f(centres[i].u, static_cast<float>(centres[i].v));
+    p.frame = static_cast<int>(std::lround(frame_index));
+    p.laser = laser_index;
+    if (has_color) {
+      const int u = std::clamp(static_cast<int>(std::lround(centres[i].u)), 0, color_bgr.cols - 1);
+      const int v = std::clamp(centres[i].v, 0, color_bgr.rows - 1);
+      const cv::Vec3b bgr = color_bgr.at<cv::Vec3b>(v, u);
+      p.color_rgb = cv::Vec3b(bgr[2], bgr[1], bgr[0]);
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
+std::vector<ScanPoint> ProcessFrame(const cv::Mat& laser_bgr, const cv::Mat& color_bgr,
+                                    const Rig& rig, int laser_index, double frame_index,
+                                    const FrameOptions& options,
+                                    std::vector<cv::Vec3d>* points_in_cam_mm) {
+  options.Check();
+  if (!color_bgr.empty() && color_bgr.size() != laser_bgr.size()) {
+    ThrowBadInput("the laser-off colour frame differs in size from its laser frame");
+  }
+  return TriangulateCentres(ExtractRowCentres(laser_bgr, options.line), color_bgr, rig,
+                            laser_index, frame_index, options, points_in_cam_mm);
+}
+
+}  // namespace lasersnap::turntable
