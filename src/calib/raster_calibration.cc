@@ -108,6 +108,7 @@ void WallLineOptions::Check() const {
   if (fit_degree < 0 || fit_degree > 4) ThrowUsage("wall lines: fit degree must be 0-4");
   if (!(reject_sigma > 1.0)) ThrowUsage("wall lines: reject_sigma must be above 1");
   if (!(max_peak_distance_px > 0.0)) ThrowUsage("wall lines: max_peak_distance_px must be positive");
+  if (!(max_line_residual_px > 0.0)) ThrowUsage("wall lines: max_line_residual_px must be positive");
   if (!(gap_factor > 1.0)) ThrowUsage("wall lines: gap_factor must be above 1");
   if (min_lines < 1) ThrowUsage("wall lines: min_lines must be at least 1");
   if (expected_lines && *expected_lines < 1) ThrowUsage("--num-lines must be at least 1");
@@ -286,6 +287,10 @@ WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& 
       continue;
     }
     line.residual_rms_px = std::sqrt(sum_sq / std::max<size_t>(1, line.inliers_px.size()));
+    if (line.residual_rms_px > options.max_line_residual_px) {
+      ++out.num_dropped_clusters;
+      continue;
+    }
     line.y_at_axis = line.EvaluateFit(axis_x);
     if (normalized) {
       line.v_at_axis_px = ProjectToPixels({cv::Point3d(axis_x, line.y_at_axis, 1.0)}, fit_camera)[0].y;
@@ -346,6 +351,83 @@ WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& 
   return out;
 }
 
+int RefinePeakRows(const cv::Mat& wall_bgr, int channel, LinePeaks& peaks, bool use_luma) {
+  CV_Assert(wall_bgr.type() == CV_8UC3 && channel >= 0 && channel < 3);
+  const int rows = wall_bgr.rows;
+  int refined = 0;
+  for (std::vector<LinePeak>& column : peaks.columns) {
+    for (LinePeak& p : column) {
+      const int v0 = static_cast<int>(std::lround(p.v));
+      if (v0 < 2 || v0 + 2 >= rows || p.u < 0 || p.u >= wall_bgr.cols) continue;
+      double y[5];
+      for (int k = 0; k < 5; ++k) {
+        const cv::Vec3b& px = wall_bgr.at<cv::Vec3b>(v0 - 2 + k, p.u);
+        // JPEG keeps luma at full resolution but halves chroma vertically (4:2:0), which
+        // shifts a red line by up to 0.1 px depending on its row phase; luma does not.
+        y[k] = use_luma ? 0.299 * px[2] + 0.587 * px[1] + 0.114 * px[0] : px[channel];
+      }
+      // Model y(x) = b + a exp(-(x - mu)^2 / (2 s^2)), x = row - v0; Gauss-Newton from the
+      // core's estimate, damped (Levenberg) for safety.
+      double b = std::min({y[0], y[4]}), a = std::max(1.0, y[2] - b), mu = p.v - v0, s = 1.2;
+      double lambda = 1e-3;
+      auto cost_of = [&](double b_, double a_, double mu_, double s_) {
+        double c = 0.0;
+        for (int k = 0; k < 5; ++k) {
+          const double x = k - 2.0, e = b_ + a_ * std::exp(-(x - mu_) * (x - mu_) / (2 * s_ * s_)) - y[k];
+          c += e * e;
+        }
+        return c;
+      };
+      double cost = cost_of(b, a, mu, s);
+      bool ok = true;
+      for (int it = 0; it < 20; ++it) {
+        cv::Matx44d jtj = cv::Matx44d::zeros();
+        cv::Vec4d jtr(0, 0, 0, 0);
+        for (int k = 0; k < 5; ++k) {
+          const double x = k - 2.0, dx = x - mu, g = std::exp(-dx * dx / (2 * s * s));
+          const double r = b + a * g - y[k];
+          const cv::Vec4d j(1.0, g, a * g * dx / (s * s), a * g * dx * dx / (s * s * s));
+          for (int m = 0; m < 4; ++m) {
+            jtr[m] += j[m] * r;
+            for (int q = 0; q < 4; ++q) jtj(m, q) += j[m] * j[q];
+          }
+        }
+        cv::Matx44d damped = jtj;
+        for (int m = 0; m < 4; ++m) damped(m, m) *= (1.0 + lambda);
+        cv::Vec4d step;
+        if (!cv::solve(damped, -jtr, step, cv::DECOMP_CHOLESKY)) {
+          ok = false;
+          break;
+        }
+        const double nb = b + step[0], na = a + step[1], nmu = mu + step[2], ns = s + step[3];
+        if (!(na > 0.0) || !(ns > 0.2) || ns > 5.0) {
+          lambda *= 10.0;
+          if (lambda > 1e6) break;
+          continue;
+        }
+        const double ncost = cost_of(nb, na, nmu, ns);
+        if (ncost <= cost) {
+          b = nb;
+          a = na;
+          mu = nmu;
+          s = ns;
+          const bool converged = std::abs(step[2]) < 1e-5;
+          cost = ncost;
+          lambda = std::max(1e-7, lambda * 0.1);
+          if (converged) break;
+        } else {
+          lambda *= 10.0;
+          if (lambda > 1e6) break;
+        }
+      }
+      if (!ok || !(std::abs(mu) <= 1.0) || !(s > 0.3 && s < 4.0)) continue;
+      p.v = static_cast<float>(v0 + mu);
+      ++refined;
+    }
+  }
+  return refined;
+}
+
 namespace {
 void CheckWallImage(const cv::Mat& wall_bgr, cv::Size expected, const std::string& what) {
   if (wall_bgr.empty()) ThrowBadInput(what + ": image is empty or could not be decoded");
@@ -362,8 +444,9 @@ WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
                         const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
-  const LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
   if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
+  if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
   return FitWallLinesFromPeaks(peaks, camera, true, 0.0, options, what);
 }
 
@@ -371,8 +454,9 @@ WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(), what);
-  const LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
   if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
+  if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
   CameraIntrinsics identity;
   identity.image_width = wall_bgr.cols;
   identity.image_height = wall_bgr.rows;

@@ -31,7 +31,22 @@
 namespace lasersnap::calib {
 
 struct WallLineOptions {
-  LineExtractionOptions extraction;   // peak finder of core (paper 4.1)
+  // Peak finder of core (paper 4.1). On a wall the lines are dense (about 5.6 px apart on the
+  // prototype) and speckled, so the width test is relaxed: neighbours raise the valleys.
+  LineExtractionOptions extraction = [] {
+    LineExtractionOptions o;
+    o.max_line_width_px = 14.0;
+    return o;
+  }();
+  // Re-measure every peak by a least-squares Gaussian + constant fit to the raw laser channel
+  // (+-2 rows): the core's log-parabola subtracts the valley between dense lines as background,
+  // which biases it by up to 0.07 px depending on the sub-pixel phase, and on a wall every
+  // column of a line has the same phase, so averaging does not remove it.
+  bool refine_peaks = true;
+  // Fit the luma (0.299 R + 0.587 G + 0.114 B) instead of the laser channel: JPEG stores chroma
+  // at half the vertical resolution (4:2:0), which moves a red line by up to 0.1 px depending
+  // on its row phase, while luma keeps full resolution.
+  bool refine_on_luma = true;
   SegmentOptions segments;
   // A line must be seen over at least this fraction of the image width.
   double min_coverage_fraction = 0.25;
@@ -42,6 +57,9 @@ struct WallLineOptions {
   int reject_iterations = 5;
   // Peaks closer than this (pixels) to the line's fit belong to it.
   double max_peak_distance_px = 2.0;
+  // A laser line on a flat wall is straight: a cluster of peaks whose fit residual exceeds this
+  // (pixels RMS) is noise or a reflection, not a line.
+  double max_line_residual_px = 0.6;
   // A spacing between consecutive lines above gap_factor times the expected local spacing means
   // a line is missing.
   double gap_factor = 1.6;
@@ -88,6 +106,11 @@ WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
 WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options = {},
                                 const std::string& what = "wall photo");
+
+// The refinement of WallLineOptions::refine_peaks: replaces each peak's v by the centre of a
+// Gaussian + constant fitted to rows v-2..v+2 of `channel` (or the luma) of wall_bgr; peaks
+// whose fit fails keep their v. Returns the number of peaks refined.
+int RefinePeakRows(const cv::Mat& wall_bgr, int channel, LinePeaks& peaks, bool use_luma = true);
 
 // The same from already extracted peaks (for tests and the GUI).
 WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& fit_camera,

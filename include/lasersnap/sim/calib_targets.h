@@ -119,9 +119,10 @@ struct WallPhoto {
 };
 
 // Renders the wall photo of `rig` (rig.raster set) with the renderer of raster_render.h.
-// ambient_override, when set, replaces options.ambient so the ruler is legible.
+// The ruler is lit by options.ambient; ambient_override, when set, replaces it (keep the laser
+// peak plus ambient below 255 or the lines saturate).
 WallPhoto RenderWallPhoto(const Rig& rig, double wall_distance_mm, const ImagingOptions& options,
                           const RulerOptions& ruler = {},
-                          std::optional<double> ambient_override = 60.0);
+                          std::optional<double> ambient_override = std::nullopt);
 
 }  // namespace lasersnap::sim
