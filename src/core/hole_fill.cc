@@ -57,18 +57,20 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       const cv::Vec3d pa(a.point_in_cam_mm), pb(b.point_in_cam_mm);
       if (cv::norm(pb - pa) > options.max_gap_mm) continue;
       if (std::abs(pb[2] - pa[2]) > options.max_depth_step_ratio * 0.5 * (pa[2] + pb[2])) continue;
-      // Tangents from the samples just outside the gap (per unit t over the gap), linear when
-      // a side has no neighbour.
+      // Tangents from a baseline of several samples outside the gap (per unit t over the gap):
+      // a two-sample difference would amplify centre noise by gap/step. Linear where a side
+      // has too few samples.
       cv::Vec3d ma = pb - pa, mb = pb - pa;
-      if (k > 0) {
-        const Sample3D& a0 = *pts[k - 1];
+      constexpr size_t kBaseline = 8;
+      if (k >= kBaseline) {
+        const Sample3D& a0 = *pts[k - kBaseline];
         const double d0 = a.pixel[0] - a0.pixel[0];
-        if (d0 > 0 && d0 <= 3 * step) ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
+        if (d0 > 0 && d0 <= 1.5 * kBaseline * step) ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
       }
-      if (k + 2 < pts.size()) {
-        const Sample3D& b1 = *pts[k + 2];
+      if (k + 1 + kBaseline < pts.size()) {
+        const Sample3D& b1 = *pts[k + 1 + kBaseline];
         const double d1 = b1.pixel[0] - b.pixel[0];
-        if (d1 > 0 && d1 <= 3 * step) mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
+        if (d1 > 0 && d1 <= 1.5 * kBaseline * step) mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
       }
       for (double u = a.pixel[0] + step; u < b.pixel[0] - 0.5 * step; u += step) {
         const double t = (u - a.pixel[0]) / du;

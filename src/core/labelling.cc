@@ -17,6 +17,7 @@
 //     order are dropped.
 //  5. The top-most labelled line is line 0 (the paper's assumption).
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -336,11 +337,23 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     enforce_order();
   }
 
-  // 5. Top-most labelled line is line 0.
-  int top = INT32_MAX;
+  // 5. Top-most labelled line is line 0. A line is only taken as the top one when it has real
+  // extent: a few short specks of noise above the raster must not shift every id by one.
+  std::map<int, int> extent;  // label -> number of peaks
   for (int s = 0; s < num_segments; ++s) {
-    if (labelled[s] && static_cast<int>(segments[s].peaks.size()) >= options.min_island_length_px) {
-      top = std::min(top, label[s]);
+    if (labelled[s]) extent[label[s]] += static_cast<int>(segments[s].peaks.size());
+  }
+  std::vector<int> extents;
+  for (const auto& [l, n] : extent) extents.push_back(n);
+  int top = INT32_MAX;
+  if (!extents.empty()) {
+    std::nth_element(extents.begin(), extents.begin() + extents.size() / 2, extents.end());
+    const int needed = std::max(options.min_top_line_extent_px, extents[extents.size() / 2] / 4);
+    for (const auto& [l, n] : extent) {
+      if (n >= needed) {
+        top = l;
+        break;
+      }
     }
   }
   if (top == INT32_MAX) {

@@ -63,7 +63,7 @@ struct Segment {
 };
 
 struct SegmentOptions {
-  double max_row_jump_px = 1.5;  // adjacent-column peaks closer than this join a segment
+  double max_row_jump_px = 2.5;  // adjacent-column peaks closer than this join a segment
   int min_segment_length_px = 4;  // shorter runs are noise
   int max_column_gap = 2;         // a line may drop out for this many columns and go on
   // Local quadratic fit of the centres over +-n columns (0 = off): speckle jitter averages out.
@@ -78,6 +78,8 @@ struct LabelOptions {
   int min_island_length_px = 8;
   // A gap of r local line spacings counts as round(r) steps only if |r - round(r)| is below this.
   double max_spacing_residual = 0.3;
+  // The top-most line must span at least this many columns (and a quarter of a typical line).
+  int min_top_line_extent_px = 30;
   // Working volume (mm). When the top-most visible line is taken as line 0 and the surface
   // lands outside it, the top-most line was not visible: exit 4 rather than a wrong mesh.
   // 0 = derive from the rig (depths at which the whole raster fits in the image, +-12 %).

@@ -1,0 +1,180 @@
+// Issue 3's acceptance numbers, measured with the virtual rig against its analytic ground truth:
+// every scene under clean, realistic and harsh imaging, reconstructed by the whole pipeline.
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include <gtest/gtest.h>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+#include "lasersnap/core/reconstruction.h"
+#include "lasersnap/sim/evaluate.h"
+#include "lasersnap/sim/raster_render.h"
+#include "lasersnap/sim/scene.h"
+
+namespace lasersnap {
+namespace {
+
+struct Metrics {
+  double rms_mm = 0, max_mm = 0, over_4mm = 0, coverage = 0, ids_right = 0, texcoord_px = 0;
+  size_t vertices = 0, samples = 0;
+};
+
+// Id accuracy over the triangulated samples: the true surface point on each sample's ray and
+// the plane nearest to it in elevation.
+double IdAccuracy(const ReconstructionResult& r, const sim::Scene& scene, const Rig& rig) {
+  std::vector<cv::Point2d> px;
+  for (const Sample3D& s : r.cleanup.kept) px.emplace_back(s.pixel[0], s.pixel[1]);
+  const auto n = UndistortToNormalized(px, rig.camera);
+  size_t right = 0, total = 0;
+  for (size_t i = 0; i < px.size(); ++i) {
+    const auto hit = scene.Intersect({0, 0, 0}, {n[i].x, n[i].y, 1.0});
+    if (!hit || !scene.IsObject(hit->point_in_scene_mm)) continue;
+    ++total;
+    right += sim::TrueLineIdAtPoint(hit->point_in_scene_mm, rig) == r.cleanup.kept[i].line_id;
+  }
+  return total ? static_cast<double>(right) / total : 0.0;
+}
+
+// Largest distance (px) between a vertex's texture coordinate and the projection of the true
+// surface point on its ray.
+double TexcoordError(const Mesh& mesh, const sim::Scene& scene, const Rig& rig) {
+  std::vector<cv::Point3d> truth;
+  std::vector<size_t> index;
+  for (size_t i = 0; i < mesh.NumVertices(); ++i) {
+    const cv::Vec3d p(mesh.vertices_mm[i]);
+    const auto hit = scene.Intersect({0, 0, 0}, p);
+    if (!hit) continue;
+    truth.emplace_back(hit->point_in_scene_mm);
+    index.push_back(i);
+  }
+  const auto px = ProjectToPixels(truth, rig.camera);
+  double worst = 0;
+  for (size_t k = 0; k < px.size(); ++k) {
+    const cv::Vec2f st = mesh.texcoords_st[index[k]];
+    const double u = st[0] * rig.camera.image_width - 0.5, v = (1.0 - st[1]) * rig.camera.image_height - 0.5;
+    worst = std::max(worst, std::hypot(u - px[k].x, v - px[k].y));
+  }
+  return worst;
+}
+
+Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
+                std::vector<double> distortion = {}) {
+  const auto scene = sim::MakeScene(scene_name);
+  sim::ImagingOptions imaging = sim::ImagingPreset(preset);
+  imaging.supersample = 3;
+  imaging.distortion = distortion;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+  ReconstructionOptions options;
+  options.holes.enabled = fill_holes;
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  Metrics m;
+  m.rms_mm = stats.rms_inliers_mm;
+  m.max_mm = stats.max_mm;
+  m.over_4mm = stats.fraction_over_threshold;
+  m.coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+  m.ids_right = IdAccuracy(r, *scene, shot.rig);
+  m.texcoord_px = TexcoordError(r.mesh, *scene, shot.rig);
+  m.vertices = r.mesh.NumVertices();
+  m.samples = r.samples.size();
+  std::printf("%-13s %-9s %s rms %.3f mm  max %.2f mm  >4mm %.3f %%  coverage %.2f %%  ids %.3f %%  "
+              "texcoord %.3f px  vertices %zu\n",
+              scene_name.c_str(), preset.c_str(), fill_holes ? "fill" : "open", m.rms_mm, m.max_mm,
+              100 * m.over_4mm, 100 * m.coverage, 100 * m.ids_right, m.texcoord_px, m.vertices);
+  return m;
+}
+
+class SceneTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SceneTest, Clean) {
+  const Metrics m = Measure(GetParam(), "clean");
+  EXPECT_LE(m.rms_mm, 0.1);
+  EXPECT_LE(m.max_mm, 4.0);
+  EXPECT_GT(m.vertices, 5000u);
+}
+
+TEST_P(SceneTest, Realistic) {
+  const Metrics m = Measure(GetParam(), "realistic");
+  EXPECT_LE(m.rms_mm, 0.4);
+  EXPECT_LE(m.over_4mm, 0.002);
+  EXPECT_GE(m.coverage, 0.97);
+  EXPECT_GE(m.ids_right, 0.995);
+  EXPECT_LE(m.texcoord_px, 0.5);
+}
+
+TEST_P(SceneTest, Harsh) {
+  const Metrics m = Measure(GetParam(), "harsh");
+  EXPECT_LE(m.over_4mm, 0.01);
+  EXPECT_GT(m.vertices, 2000u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, SceneTest,
+                         ::testing::Values("sphere", "plane", "tilted-plane", "head", "pot"),
+                         [](const auto& info) {
+                           std::string n = info.param;
+                           for (char& c : n) if (c == '-') c = '_';
+                           return n;
+                         });
+
+TEST(Reconstruction, LensDistortionIsUndone) {
+  const Metrics m = Measure("head", "realistic", true, {-0.08, 0.03, 0.0005, -0.0003, 0.0});
+  EXPECT_LE(m.rms_mm, 0.4);
+  EXPECT_LE(m.over_4mm, 0.002);
+  EXPECT_LE(m.texcoord_px, 0.5);
+}
+
+TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
+  const Metrics open = Measure("tilted-plane", "realistic", false);
+  const Metrics filled = Measure("tilted-plane", "realistic", true);
+  EXPECT_GT(filled.coverage, open.coverage);
+  EXPECT_GT(filled.vertices, open.vertices);
+}
+
+TEST(Reconstruction, NoLinesIsNothingToReconstruct) {
+  const Rig rig = MakePrototypeRig();
+  cv::Mat dark(480, 640, CV_8UC3, cv::Scalar(12, 12, 12));
+  try {
+    Reconstruct(dark, dark, rig, ReconstructionOptions{});
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kNothingToReconstruct);
+    EXPECT_NE(std::string(e.what()).find("no laser lines"), std::string::npos);
+  }
+}
+
+TEST(Reconstruction, TopMostLineMissingIsNothingToReconstruct) {
+  // The upper half of the photo (the top lines) is dark: numbering from the top-most visible
+  // line would put the surface far outside the working volume.
+  const auto scene = sim::MakeScene("plane");
+  sim::ImagingOptions imaging = sim::RealisticImaging();
+  imaging.supersample = 2;
+  sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+  shot.laser_bgr(cv::Rect(0, 0, 640, 260)).setTo(cv::Scalar(10, 10, 10));
+  try {
+    Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kNothingToReconstruct);
+    EXPECT_NE(std::string(e.what()).find("top-most"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Reconstruction, ReportHasEveryStage) {
+  const auto scene = sim::MakeScene("sphere");
+  sim::ImagingOptions imaging = sim::CleanImaging();
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const std::string json = ReconstructionReportJson(r);
+  for (const char* key : {"\"peaks\"", "\"segments\"", "\"samples\"", "\"samples_removed\"", "\"vertices\"",
+                          "\"triangles\"", "\"extract lines\"", "\"label\"", "\"triangulate\"",
+                          "\"remove outliers\"", "\"fill holes\"", "\"mesh\"", "\"total\""}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key;
+  }
+  EXPECT_EQ(r.stage_ms.size(), 7u);
+}
+
+}  // namespace
+}  // namespace lasersnap
