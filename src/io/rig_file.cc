@@ -98,6 +98,7 @@ int MaxFlowNesting(const std::string& text) {
 //  - a document whose first key is indented (" a: 1", or "--- a: 1") followed by less indented
 //    '-' lines makes the parser loop forever;
 //  - further documents ("---" / "..." after content) are not what a rig file holds.
+// PrepareText refuses lone carriage returns first, so "indentation" here is what OpenCV sees.
 void CheckLayout(const std::string& text, size_t begin, const std::string& what) {
   bool content_seen = false, document_marker_seen = false;
   size_t line_no = 0, pos = begin;
@@ -148,6 +149,12 @@ std::string PrepareText(const std::string& text, const std::string& what) {
       std::snprintf(hex, sizeof(hex), "0x%02x", c);
       BadFile(what, std::string("binary data (byte ") + hex + " at offset " + std::to_string(i) +
                         "); expected YAML text as written by lasersnap or cv::FileStorage");
+    }
+    if (c == '\r' && (i + 1 == text.size() || text[i + 1] != '\n')) {
+      // A lone CR hides indentation from CheckLayout (OpenCV skips it like a space); only
+      // CRLF line ends are accepted (found by fuzzing: crash_hang_lone_cr.yml).
+      BadFile(what, "stray carriage return at offset " + std::to_string(i) +
+                        "; use LF or CRLF line ends");
     }
     if (c != ' ' && c != '\n' && c != '\r' && c != '\t') blank = false;
   }

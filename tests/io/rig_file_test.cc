@@ -326,6 +326,7 @@ std::vector<BadCase> BadCases() {
       // inputs on which OpenCV 4.6's parser loops forever (found by fuzzing)
       {"indented_root", "%YAML:1.0\n---\n s: 1\n-1\n-x\n", "line 3: the top-level keys must start in the first column"},
       {"key_on_marker_line", "%YAML:1.0\n--- s: 1\n-1\n-x\n", "line 2: put the first key on its own line"},
+      {"lone_cr_before_indented_root", "\r\r%L:1\n   rows: 1\n-1\n-x\n", "stray carriage return at offset 0"},
       {"second_document", v + "---\nimage_width: 320\n", "holds one YAML document"},
       // empty / garbage
       {"empty", "", "the file is empty"},

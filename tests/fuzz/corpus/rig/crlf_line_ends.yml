@@ -1,0 +1,3 @@
+%YAML:1.0
+---
+image_width: 640
