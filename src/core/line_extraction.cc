@@ -21,6 +21,7 @@ void LineExtractionOptions::Check() const {
   if (threshold && (!std::isfinite(*threshold) || *threshold < 0 || *threshold > 255)) {
     ThrowUsage("--threshold must be between 0 and 255");
   }
+  if (!(min_albedo_fraction > 0 && min_albedo_fraction <= 1)) ThrowUsage("min albedo fraction must be in (0, 1]");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");
   }
@@ -118,7 +119,8 @@ double EstimatePeakThreshold(const cv::Mat& s) {
   return std::clamp(std::min(4.0 * noise, 0.35 * line), 5.0, 80.0);
 }
 
-LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options) {
+LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
+                           const cv::Mat& texture_bgr) {
   options.Check();
   if (laser_bgr.empty() || laser_bgr.type() != CV_8UC3) {
     ThrowBadInput("laser photo must be an 8-bit colour image");
@@ -131,6 +133,28 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   // The brighter of the two other channels: white light is bright there too, a laser is not.
   cv::max(planes[(options.laser_channel + 1) % 3], planes[(options.laser_channel + 2) % 3], other);
   other.convertTo(other, CV_32F);
+  if (options.normalize_by_texture && !texture_bgr.empty()) {
+    if (texture_bgr.size() != laser_bgr.size() || texture_bgr.type() != CV_8UC3) {
+      ThrowBadInput("texture photo must be an 8-bit colour image of the laser photo's size");
+    }
+    // Albedo in the laser's colour from the texture photo, smoothed a little more than the
+    // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
+    std::vector<cv::Mat> tex_planes;
+    cv::split(texture_bgr, tex_planes);
+    cv::Mat albedo;
+    tex_planes[options.laser_channel].convertTo(albedo, CV_32F);
+    cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
+    cv::Mat sorted = albedo.reshape(1, 1).clone();
+    const int k = static_cast<int>(sorted.total() * 0.95);
+    std::nth_element(sorted.ptr<float>(), sorted.ptr<float>() + k, sorted.ptr<float>() + sorted.total());
+    const float bright = std::max(1.0f, sorted.ptr<float>()[k]);
+    cv::Mat gain;
+    cv::max(albedo / bright, options.min_albedo_fraction, gain);
+    laser /= gain;
+    other /= gain;
+    // Keep the 0-255 scale of the thresholds: gains only lift dark patches up to white.
+    cv::min(laser, 255.0 / options.min_albedo_fraction, laser);
+  }
   cv::Mat s, s_other;
   cv::GaussianBlur(laser, s, kernel, 0, 0, cv::BORDER_REPLICATE);
   cv::GaussianBlur(other, s_other, kernel, 0, 0, cv::BORDER_REPLICATE);

@@ -116,7 +116,7 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   ReconstructionResult result;
   StageTimer timer(result);
   ReportProgress(progress, 0.0, "extract lines");
-  timer.Run("extract lines", [&] { result.peaks = ExtractLinePeaks(laser_bgr, options.extraction); });
+  timer.Run("extract lines", [&] { result.peaks = ExtractLinePeaks(laser_bgr, options.extraction, texture_bgr); });
   if (result.peaks.Count() == 0) {
     char msg[300];
     std::snprintf(msg, sizeof msg,

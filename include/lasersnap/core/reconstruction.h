@@ -28,6 +28,11 @@ struct LineExtractionOptions {
   // line exceeds this many pixels, or where the other channels are as bright (white light).
   double max_line_width_px = 6.0;
   double max_other_channel_ratio = 0.85;
+  // Beyond the paper: divide the laser photo by the albedo seen in the texture photo (same
+  // viewpoint), so a line crossing a dark patch keeps its shape and its centre (no albedo-edge
+  // bias). Albedo below this fraction of the bright level is clamped (noise would explode).
+  bool normalize_by_texture = true;
+  double min_albedo_fraction = 0.08;
   void Check() const;  // throws Error(kUsage) for nonsense values
 };
 
@@ -47,8 +52,10 @@ struct LinePeaks {
   size_t Count() const;
 };
 
-// Extracts the laser-line peaks of a (rotated, rig-sized) laser photo, CV_8UC3 BGR.
-LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options);
+// Extracts the laser-line peaks of a (rotated, rig-sized) laser photo, CV_8UC3 BGR. The texture
+// photo (same size, or empty) is used for albedo normalisation when the options ask for it.
+LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
+                           const cv::Mat& texture_bgr = cv::Mat());
 
 // Estimates the peak threshold from the laser channel (the paper wishes for it, 4.1).
 double EstimatePeakThreshold(const cv::Mat& laser_channel_smoothed);
