@@ -14,6 +14,8 @@ lasersnap_library(hw
     raster_controller.cc
     camera.cc
     camera_gphoto2.cc
+    capture.cc
+    turntable_board.cc
     ${LASERSNAP_FIRMWARE_DIR}/common/line_protocol.cc
     ${LASERSNAP_FIRMWARE_DIR}/raster_controller/raster_state_machine.cc
     ${LASERSNAP_FIRMWARE_DIR}/turntable_controller/turntable_state_machine.cc

@@ -14,3 +14,5 @@ if(AVR_GXX AND MAKE_PROGRAM)
                    BUILD=${PROJECT_BINARY_DIR}/firmware all)
   set_tests_properties(hw/firmware_avr PROPERTIES TIMEOUT 300)
 endif()
+lasersnap_test(hw capture SRCS capture_test.cc DEPS lasersnap_hw lasersnap_sim lasersnap_io
+               TIMEOUT 300)
