@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string_view>
@@ -552,14 +553,16 @@ Mesh ReadPly(const fs::path& path) {
           need(static_cast<size_t>(cs));
           const double count_value = PlyValue(p, prop.count_type);
           p += cs;
-          if (count_value < 0 || count_value > 1e6) bad("bad list length");
+          if (!(count_value >= 0 && count_value <= 1e6)) bad("bad list length");  // NaN too
           const size_t count = static_cast<size_t>(count_value);
           need(count * static_cast<size_t>(is));
           if (is_face && (prop.name == "vertex_indices" || prop.name == "vertex_index")) {
             std::vector<int> idx(count);
             for (size_t k = 0; k < count; ++k) {
               const double v = PlyValue(p + k * is, prop.type);
-              if (v < 0 || v >= static_cast<double>(mesh.vertices_mm.size())) bad("face refers to a missing vertex");
+              if (!(v >= 0 && v < static_cast<double>(mesh.vertices_mm.size()))) {
+                bad("face refers to a missing vertex");
+              }
               idx[k] = static_cast<int>(v);
             }
             for (size_t k = 1; k + 1 < count; ++k) mesh.faces.emplace_back(idx[0], idx[k], idx[k + 1]);
@@ -569,9 +572,14 @@ Mesh ReadPly(const fs::path& path) {
         }
         const int size = PlyTypeSize(prop.type);
         need(static_cast<size_t>(size));
-        const double v = PlyValue(p, prop.type);
+        const double value = PlyValue(p, prop.type);
         p += size;
         if (!is_vertex) continue;
+        // double properties beyond the float range would be undefined behaviour to convert.
+        if (std::isfinite(value) && std::abs(value) > std::numeric_limits<float>::max()) {
+          bad("property '" + prop.name + "' is out of the float range");
+        }
+        const double v = value;
         const size_t vi = static_cast<size_t>(i);
         const std::string& n = prop.name;
         if (n == "x") mesh.vertices_mm[vi][0] = static_cast<float>(v);

@@ -189,7 +189,8 @@ cv::FileStorage OpenYaml(const std::string& text, const std::string& what) {
   } catch (const std::exception& e) {
     // OpenCV 4.6's YAML parser lets std::length_error escape on some malformed keys (e.g. an
     // empty key inside a flow map, "{ : 1}"); it is thrown before anything is written.
-    BadFile(what, std::string("YAML syntax error (cv::FileStorage: ") + e.what() + ")");
+    BadFile(what, std::string("YAML syntax error (an empty or malformed key; cv::FileStorage: ") +
+                      e.what() + ")");
   }
   if (!fs.isOpened()) BadFile(what, "cv::FileStorage could not parse it as YAML");
   return fs;
@@ -228,7 +229,10 @@ int ReadInt(const cv::FileNode& node, const std::string& what, const std::string
     const double v = node.real();
     if (!std::isfinite(v)) BadKey(what, key, "is not finite (NaN or infinity)");
     if (v == std::floor(v) && std::abs(v) < 2e9) return static_cast<int>(v);
-    BadKey(what, key, "must be an integer, got " + OneLine(std::to_string(v)));
+    std::ostringstream got;
+    got.precision(17);
+    got << v;
+    BadKey(what, key, "must be an integer, got " + got.str());
   }
   if (node.empty() || node.isNone()) BadKey(what, key, "is missing");
   BadKey(what, key, "must be an integer, got " + TypeName(node));

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <string>
@@ -124,6 +126,10 @@ TEST(RigFile, CameraFileIsValid) {
   // Without the %YAML directive (hand-written files) it reads the same.
   const Rig bare = ParseRigYaml(yaml.substr(yaml.find("---\n") + 4), "bare.yml");
   ExpectSameRig(rig, bare);
+  // Windows line ends and a UTF-8 byte order mark are fine too.
+  std::string crlf = "\xEF\xBB\xBF";
+  for (char c : yaml) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  ExpectSameRig(rig, ParseRigYaml(crlf, "crlf.yml"));
 }
 
 TEST(RigFile, UnknownKeysSurviveRewrite) {
@@ -353,6 +359,7 @@ TEST(RigFile, EveryKindOfInvalidFileIsRefusedNamingTheKey) {
       EXPECT_NE(msg.find(bad.expected), std::string::npos) << msg;
       EXPECT_EQ(msg.rfind("bad/" + bad.name + ".yml: ", 0), 0u) << "must start with the file: " << msg;
       EXPECT_EQ(msg.find('\n'), std::string::npos) << "must be one line: " << msg;
+      if (std::getenv("LASERSNAP_PRINT_MESSAGES") != nullptr) std::printf("%s\n", msg.c_str());
     } catch (const std::exception& e) {
       ADD_FAILURE() << "threw something other than lasersnap::Error: " << e.what();
     }
