@@ -192,7 +192,14 @@ class FabscanBoard : public SerialBoard {
     try {
       port_.DiscardInput();
       port_.Write(command + "\n");
-      std::optional<std::string> reply = port_.ReadUntil(">", timeout_ms);
+      // Read in slices so garbage is reported at once instead of waiting for a '>' that a
+      // babbling board never sends.
+      std::optional<std::string> reply;
+      const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
+      while (!reply && Clock::now() < deadline) {
+        reply = port_.ReadUntil(">", 50);
+        if (!reply && !LooksLikeText(port_.buffered())) Garbage(command, port_.buffered());
+      }
       if (!reply) Stopped(command, timeout_ms);
       if (!LooksLikeText(*reply)) Garbage(command, *reply);
       const std::string bare = command.substr(0, command.find(';'));

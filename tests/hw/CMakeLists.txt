@@ -16,3 +16,4 @@ if(AVR_GXX AND MAKE_PROGRAM)
 endif()
 lasersnap_test(hw capture SRCS capture_test.cc DEPS lasersnap_hw lasersnap_sim lasersnap_io
                TIMEOUT 300)
+lasersnap_test(hw turntable_board SRCS turntable_board_test.cc DEPS lasersnap_hw TIMEOUT 120)

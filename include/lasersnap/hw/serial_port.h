@@ -45,6 +45,8 @@ class SerialPort {
   // re-enumerating after a glitch). Throws the last open error when it never came back.
   void Reconnect(int timeout_ms);
   void Close();
+  // Bytes received but not yet returned by ReadLine/ReadUntil.
+  const std::string& buffered() const { return buffer_; }
 
  private:
   void Open();
