@@ -153,7 +153,19 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int u = 0; u < width; ++u) {
     const auto& c = columns[u];
     for (size_t k = 0; k + 1 < c.size(); ++k) {
-      const int n = steps_for_gap(u, c[k].v, c[k + 1].v);
+      int n = steps_for_gap(u, c[k].v, c[k + 1].v);
+      // Squeezed spacing (a surface seen at a grazing angle, like the rim of a ball) falls
+      // outside the cell estimate; there the gap is judged against its two neighbours in the
+      // column: equal to both is one step, twice both is two.
+      if (k >= 1 && k + 2 < c.size()) {
+        const float prev = c[k].v - c[k - 1].v, next = c[k + 2].v - c[k + 1].v;
+        const float gap = c[k + 1].v - c[k].v, mean = 0.5f * (prev + next);
+        const float cell = spacing_at(u, 0.5f * (c[k].v + c[k + 1].v));
+        if (std::abs(prev - next) < 0.2f * mean && mean < 0.75f * cell && mean > 1.8f) {
+          if (std::abs(gap - mean) < 0.2f * mean) n = 1;
+          else if (std::abs(gap - 2 * mean) < 0.3f * mean) n = 2;
+        }
+      }
       if (n == 0) continue;
       int a = c[k].segment, b = c[k + 1].segment;
       int signed_n = n;

@@ -1,5 +1,6 @@
 // Mesh of the samples: Delaunay in the image plane, faces across depth jumps or long gaps
 // dropped, counter-clockwise as seen from the camera, texture coordinates per SPEC section 5.
+#include <algorithm>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
@@ -12,7 +13,10 @@
 namespace lasersnap {
 
 void MeshOptions::Check() const {
-  if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0)) ThrowUsage("mesh limits must be positive");
+  if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0) || !(max_edge_neighbour_lines_mm > 0) ||
+      !(max_depth_jump_ratio_neighbour_lines > 0)) {
+    ThrowUsage("mesh limits must be positive");
+  }
 }
 
 namespace {
@@ -46,16 +50,19 @@ Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::M
     }
     return remap[i];
   };
-  const double max_edge2 = options.max_edge_mm * options.max_edge_mm;
   for (const cv::Vec3i& t : tris) {
     const cv::Vec3f& a = samples[t[0]].point_in_cam_mm;
     const cv::Vec3f& b = samples[t[1]].point_in_cam_mm;
     const cv::Vec3f& c = samples[t[2]].point_in_cam_mm;
     const cv::Vec3f e[3] = {b - a, c - b, a - c};
+    const int ids[3] = {samples[t[0]].line_id, samples[t[1]].line_id, samples[t[2]].line_id};
+    const bool neighbours = std::max({ids[0], ids[1], ids[2]}) - std::min({ids[0], ids[1], ids[2]}) <= 1;
+    const double max_edge = neighbours ? options.max_edge_neighbour_lines_mm : options.max_edge_mm;
+    const double max_jump = neighbours ? options.max_depth_jump_ratio_neighbour_lines : options.max_depth_jump_ratio;
     bool ok = true;
     const double z_mean = (a[2] + b[2] + c[2]) / 3.0;
     for (int k = 0; k < 3 && ok; ++k) {
-      if (e[k].dot(e[k]) > max_edge2 || std::abs(e[k][2]) > options.max_depth_jump_ratio * z_mean) ok = false;
+      if (e[k].dot(e[k]) > max_edge * max_edge || std::abs(e[k][2]) > max_jump * z_mean) ok = false;
     }
     // All three on one line: a sliver along the line, not surface.
     if (samples[t[0]].line_id == samples[t[1]].line_id && samples[t[1]].line_id == samples[t[2]].line_id) ok = false;

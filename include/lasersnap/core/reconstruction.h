@@ -165,6 +165,11 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
 struct MeshOptions {
   double max_edge_mm = 12.0;
   double max_depth_jump_ratio = 0.04;
+  // Faces whose vertices lie on the same or neighbouring lines (ids differ by at most one) may
+  // be longer: a steep but continuous surface (a limb) spreads two neighbouring lines far apart
+  // in depth, while an occlusion edge shifts lines by two or more spacings and stays excluded.
+  double max_edge_neighbour_lines_mm = 30.0;
+  double max_depth_jump_ratio_neighbour_lines = 0.1;
   void Check() const;
 };
 
