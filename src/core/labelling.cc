@@ -164,6 +164,13 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
         if (std::abs(prev - next) < 0.2f * mean && mean < 0.75f * cell && mean > 1.8f) {
           if (std::abs(gap - mean) < 0.2f * mean) n = 1;
           else if (std::abs(gap - 2 * mean) < 0.3f * mean) n = 2;
+        } else if (gap > 1.5f * cell && prev > 0.5f * cell && prev < 1.5f * cell && next > 0.5f * cell &&
+                   next < 1.5f * cell) {
+          // A wide gap (a dark band hid several lines): count it in the spacing of the lines
+          // just above and below it, which may differ from the cell's.
+          const double r = gap / mean;
+          const int m = static_cast<int>(std::lround(r));
+          n = (m >= 1 && m <= kMaxStep && std::abs(r - m) <= options.max_spacing_residual) ? m : 0;
         }
       }
       if (n == 0) continue;
