@@ -1,0 +1,248 @@
+// The calibrate-camera and calibrate-raster commands end to end on files rendered by the virtual
+// rig: exit codes, reports, written files, and no output on failure (SPEC section 4).
+// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "../test_util.h"
+#include "lasersnap/io/rig_file.h"
+#include "lasersnap/sim/calib_targets.h"
+
+namespace lasersnap {
+namespace {
+
+using test::RunLasersnap;
+using test::ScratchDir;
+namespace fs = std::filesystem;
+
+// Quoted path for the shell (built with append: GCC 12 warns falsely on "'" + string).
+std::string Q(const fs::path& p) {
+  std::string q(1, '\'');
+  q.append(p.string());
+  q.push_back('\'');
+  return q;
+}
+
+CameraIntrinsics TrueCamera() {
+  CameraIntrinsics cam = MakePrototypeRig().camera;
+  cam.camera_matrix = cv::Matx33d(1061.0, 0, 321.7, 0, 1059.0, 238.4, 0, 0, 1);
+  cam.distortion = {-0.09, 0.12, 0.0006, -0.0004, 0.0};
+  return cam;
+}
+
+Rig TrueRig() {
+  Rig rig = MakePrototypeRig();
+  rig.camera = TrueCamera();
+  return rig;
+}
+
+double WorstAngleError(const Rig& a, const Rig& b) {
+  double worst = 0.0;
+  EXPECT_EQ(a.raster->elevation_angles_deg.size(), b.raster->elevation_angles_deg.size());
+  for (size_t i = 0; i < a.raster->elevation_angles_deg.size() && i < b.raster->elevation_angles_deg.size(); ++i) {
+    worst = std::max(worst, std::abs(a.raster->elevation_angles_deg[i] - b.raster->elevation_angles_deg[i]));
+  }
+  return worst;
+}
+
+sim::WallPhoto RenderWall(const Rig& rig, double z, unsigned seed) {
+  sim::ImagingOptions opt = sim::RealisticImaging();
+  opt.seed = seed;
+  opt.distortion = rig.camera.distortion;
+  return sim::RenderWallPhoto(rig, z, opt);
+}
+
+TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
+  ScratchDir dir("calcam");
+  fs::create_directories(dir / "photos");
+  const CameraIntrinsics cam = TrueCamera();
+  const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
+  const auto poses = sim::RandomBoardPoses(target, cam, 12, 99, 330.0, 520.0, 40.0, 20.0);
+  for (size_t i = 0; i < poses.size(); ++i) {
+    sim::BoardPhotoOptions opt;
+    opt.seed = static_cast<unsigned>(i) + 1;
+    char name[32];
+    std::snprintf(name, sizeof(name), "img_%02zu.png", i);
+    ASSERT_TRUE(cv::imwrite((dir / "photos" / name).string(), sim::RenderBoardPhoto(target, poses[i], cam, opt)));
+  }
+  ASSERT_TRUE(cv::imwrite((dir / "photos" / "zz_blank.png").string(),
+                          cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80))));
+  const fs::path out = dir / "camera.yml";
+  const auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "photos") +
+                              " --board 9x6 --square-mm 15 --output " + Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  std::printf("%s", r.out.c_str());
+  EXPECT_NE(r.out.find("12 of 13 photos used"), std::string::npos);
+  EXPECT_NE(r.out.find("retake (or delete) these photos: zz_blank.png"), std::string::npos);
+  EXPECT_NE(r.out.find("coverage:"), std::string::npos);
+  const Rig written = ReadRigFile(out);
+  EXPECT_EQ(written.camera.image_width, 640);
+  EXPECT_EQ(written.camera.image_height, 480);
+  EXPECT_LT(std::abs(written.camera.fx() / cam.fx() - 1.0), 0.003);
+  EXPECT_LT(std::abs(written.camera.cx() - cam.cx()), 2.0);
+  EXPECT_LT(std::abs(written.camera.cy() - cam.cy()), 2.0);
+  EXPECT_NE(test::ReadWholeFile(out).find("reprojection_rms_px"), std::string::npos);
+}
+
+TEST(CalibrateCameraCli, ErrorsLeaveNoFile) {
+  ScratchDir dir("calcam_err");
+  fs::create_directories(dir / "blank");
+  for (int i = 0; i < 4; ++i) {
+    cv::imwrite((dir / "blank" / ("b" + std::to_string(i) + ".png")).string(),
+                cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80)));
+  }
+  const fs::path out = dir / "camera.yml";
+  auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
+                        Q(out));
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("lasersnap: error: the board was found in 0 of 4 photos"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "missing") + " --board 9x6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9by6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  std::ofstream(dir / "blank" / "broken.jpg") << "not a jpeg";
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+class CalibrateRasterCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    Rig camera_only;
+    camera_only.camera = TrueCamera();
+    WriteRigFile(camera_only, dir_ / "camera.yml");
+  }
+  ScratchDir dir_{"calraster"};
+};
+
+TEST_F(CalibrateRasterCli, OneWallWithCameraFile) {
+  const Rig truth = TrueRig();
+  const sim::WallPhoto photo = RenderWall(truth, 450.0, 3);
+  ASSERT_TRUE(cv::imwrite((dir_ / "wall.png").string(), photo.shot.laser_bgr));
+  const fs::path out = dir_ / "rig.yml";
+  const auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") + " --camera " +
+                              Q(dir_ / "camera.yml") + " --wall-distance-mm 450 --baseline-mm 105 --num-lines 60 --output " +
+                              Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("60 laser planes"), std::string::npos) << r.out;
+  const Rig written = ReadRigFile(out);
+  ASSERT_TRUE(written.raster);
+  const double worst = WorstAngleError(written, truth);
+  std::printf("[calib] CLI one wall (distortion in camera file): worst angle error %.5f deg\n", worst);
+  EXPECT_LT(worst, 0.005);
+  EXPECT_EQ(written.camera.distortion, truth.camera.distortion);
+}
+
+TEST_F(CalibrateRasterCli, TwoWallsFitBaselineAndOffset) {
+  Rig truth = TrueRig();
+  truth.raster->offset_a_mm = 6.0;
+  const sim::WallPhoto near = RenderWall(truth, 420.0, 4), far = RenderWall(truth, 490.0, 5);
+  ASSERT_TRUE(cv::imwrite((dir_ / "near.png").string(), near.shot.laser_bgr));
+  ASSERT_TRUE(cv::imwrite((dir_ / "far.png").string(), far.shot.laser_bgr));
+  const fs::path out = dir_ / "rig.yml";
+  const auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "near.png") + " " + Q(dir_ / "far.png") +
+                              " --camera " + Q(dir_ / "camera.yml") +
+                              " --wall-distance-mm 420 490 --baseline-mm 100 --output " + Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("common axis"), std::string::npos) << r.out;
+  const Rig written = ReadRigFile(out);
+  std::printf("[calib] CLI two walls: d %.3f a %.3f, worst angle error %.5f deg\n", written.raster->baseline_d_mm,
+              written.raster->offset_a_mm, WorstAngleError(written, truth));
+  EXPECT_NEAR(written.raster->baseline_d_mm, 105.0, 0.5);
+  EXPECT_NEAR(written.raster->offset_a_mm, 6.0, 0.5);
+  EXPECT_LT(WorstAngleError(written, truth), 0.01);
+}
+
+TEST_F(CalibrateRasterCli, RulerPathWithoutCameraFile) {
+  Rig truth = MakePrototypeRig();  // no distortion: the ruler path has no lens model
+  sim::ImagingOptions opt = sim::RealisticImaging();
+  const sim::WallPhoto photo = sim::RenderWallPhoto(truth, 450.0, opt);
+  ASSERT_TRUE(cv::imwrite((dir_ / "wall.png").string(), photo.shot.laser_bgr));
+  const size_t k1 = 1, k2 = photo.tick_rows_px.size() - 2;
+  char marks[256];
+  std::snprintf(marks, sizeof(marks), " --ruler-ticks %.3f,%.3f --tick-spacing-mm %.1f --axis-row %.3f",
+                photo.tick_rows_px[k1], photo.tick_rows_px[k2], 10.0 * static_cast<double>(k2 - k1), truth.camera.cy());
+  const fs::path out = dir_ / "rig.yml";
+  const auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") +
+                              " --wall-distance-mm 450 --baseline-mm 105" + marks + " --output " + Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("ruler scale"), std::string::npos);
+  const Rig written = ReadRigFile(out);
+  std::printf("[calib] CLI ruler path: worst angle error %.5f deg, fx %.2f\n", WorstAngleError(written, truth),
+              written.camera.fx());
+  EXPECT_LT(WorstAngleError(written, truth), 0.005);
+  EXPECT_NEAR(written.camera.fx(), truth.camera.fx(), 0.003 * truth.camera.fx());
+}
+
+TEST_F(CalibrateRasterCli, ErrorsExitThreeOrFourAndWriteNothing) {
+  const fs::path out = dir_ / "rig.yml";
+  // An existing output must survive a failed run untouched.
+  std::ofstream(out) << "old contents\n";
+  const std::string base = " --camera " + Q(dir_ / "camera.yml") + " --baseline-mm 105 --output " + Q(out);
+
+  Rig missing = TrueRig();
+  missing.raster->elevation_angles_deg.erase(missing.raster->elevation_angles_deg.begin() + 30);
+  ASSERT_TRUE(cv::imwrite((dir_ / "missing.png").string(), RenderWall(missing, 450.0, 8).shot.laser_bgr));
+  auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "missing.png") + " --wall-distance-mm 450" + base);
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("a laser line is missing between lines 29 and 30"), std::string::npos) << r.err;
+
+  Rig few = TrueRig();
+  few.raster->elevation_angles_deg = {few.raster->elevation_angles_deg[20], few.raster->elevation_angles_deg[21]};
+  ASSERT_TRUE(cv::imwrite((dir_ / "few.png").string(), RenderWall(few, 450.0, 9).shot.laser_bgr));
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "few.png") + " --wall-distance-mm 450" + base);
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("found 2 laser line(s)"), std::string::npos) << r.err;
+
+  cv::Mat big(600, 800, CV_8UC3, cv::Scalar(20, 20, 20));
+  ASSERT_TRUE(cv::imwrite((dir_ / "big.png").string(), big));
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "big.png") + " --wall-distance-mm 450" + base);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("800x600"), std::string::npos) << r.err;
+  // Progress lines may precede it; the error itself is one line.
+  EXPECT_NE(r.err.find("lasersnap: error: --image "), std::string::npos) << r.err;
+
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "nonexistent.png") + " --wall-distance-mm 450" + base);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+
+  // Expected-count mismatch: the photo with one line missing has no gap at the top or bottom
+  // when the top-most line is cut instead.
+  Rig cut = TrueRig();
+  cut.raster->elevation_angles_deg.erase(cut.raster->elevation_angles_deg.begin());
+  ASSERT_TRUE(cv::imwrite((dir_ / "wall.png").string(), RenderWall(cut, 450.0, 10).shot.laser_bgr));
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") + " --wall-distance-mm 450 --num-lines 60" + base);
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("found 59 laser lines but --num-lines says 60"), std::string::npos) << r.err;
+
+  // Usage errors.
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") + " --wall-distance-mm 450 500" + base);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") +
+                   " --wall-distance-mm 450 --baseline-mm 105 --output " + Q(out));
+  EXPECT_EQ(r.exit_code, 2) << r.err;  // no camera file and no ruler marks
+
+  EXPECT_EQ(test::ReadWholeFile(out), "old contents\n");
+  int others = 0;
+  for (const auto& e : fs::directory_iterator(dir_.path())) {
+    const std::string name = e.path().filename().string();
+    if (name.find("rig.yml") != std::string::npos && name != "rig.yml") ++others;
+  }
+  EXPECT_EQ(others, 0) << "temporary files left behind";
+}
+
+}  // namespace
+}  // namespace lasersnap
