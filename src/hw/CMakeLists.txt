@@ -16,9 +16,10 @@ lasersnap_library(hw
     camera_gphoto2.cc
     capture.cc
     turntable_board.cc
+    turntable_scan.cc
     ${LASERSNAP_FIRMWARE_DIR}/common/line_protocol.cc
     ${LASERSNAP_FIRMWARE_DIR}/raster_controller/raster_state_machine.cc
     ${LASERSNAP_FIRMWARE_DIR}/turntable_controller/turntable_state_machine.cc
-  DEPS lasersnap_core lasersnap_io lasersnap_sim opencv_core opencv_imgproc opencv_imgcodecs
+  DEPS lasersnap_core lasersnap_io lasersnap_sim lasersnap_turntable opencv_core opencv_imgproc opencv_imgcodecs
        opencv_videoio Threads::Threads
   PRIVATE_DEPS PkgConfig::GPHOTO2 util)

@@ -17,3 +17,5 @@ endif()
 lasersnap_test(hw capture SRCS capture_test.cc DEPS lasersnap_hw lasersnap_sim lasersnap_io
                TIMEOUT 300)
 lasersnap_test(hw turntable_board SRCS turntable_board_test.cc DEPS lasersnap_hw TIMEOUT 120)
+lasersnap_test(hw scan_turntable SRCS scan_turntable_test.cc
+               DEPS lasersnap_hw lasersnap_sim lasersnap_io lasersnap_turntable TIMEOUT 600)

@@ -186,19 +186,12 @@ TEST(Capture, MissingFlashWireAndShortShutterAreCaughtBeforeSaving) {
     }
   }
   {
-    // The verification itself: the laser lit while the shutter was open for only 1/60 s
-    // with a 15 ms delay: the raster is mostly missed.
+    // Laser time plus delay longer than the 1/30 s exposure: refused before the shutter fires.
     auto camera = sim.MakeCamera("plane");
-    camera->SetSetting("shutter", "1/60");
-    o.laser_on_ms = 1;
-    o.delay_ms = 15;
-    controller.SetDelayMs(15);
-    CaptureOptions dim = o;
-    dim.laser_on_ms = 1;
-    dim.delay_ms = 16;  // 17 ms > 16.7 ms exposure: the laser lights after the shutter closed
-    camera->SetSetting("shutter", "1/30");
-    dim.delay_ms = 40;  // longer than 1/30 s too: refused up front
-    EXPECT_THROW(CaptureController(*camera, controller, dim).Run(), HardwareError);
+    CaptureOptions late = o;
+    late.laser_on_ms = 20;
+    late.delay_ms = 40;
+    EXPECT_THROW(CaptureController(*camera, controller, late).Run(), HardwareError);
   }
   EXPECT_EQ(CountFiles(dir.path()), 0u);
 }
@@ -207,8 +200,8 @@ TEST(Capture, LaserRasterOutsideTheExposureFailsVerification) {
   ScratchDir dir("capture_verify");
   SimRig sim;
   SimulatedRasterController controller(sim.device);
-  // Lie to the pre-flight check (exposure unknown) so the photo itself must show the problem:
-  // a source that ignores the flash wire and always returns the texture.
+  // A laser that never shows in the photos (unpowered, blocked) although the controller fired:
+  // the photo check itself must catch it. The source ignores the flash wire.
   SimCameraOptions co;
   auto d = sim.device;
   co.flash = [d](double ms) { return d->FireFlash(ms); };
