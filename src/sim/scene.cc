@@ -343,10 +343,12 @@ class PotScene : public Scene {
     }
     if (!(t0 < t1)) return kInf;
     const double speed = cv::norm(d);  // mm per unit t
-    const double step_scale = 1.0 / (lipschitz_ * speed);
-    // Steps of at least 0.2 mm: a root is skipped only when the ray enters and leaves the solid
-    // within 0.2 mm, i.e. grazes it by less than ~1e-4 mm (well below a pixel's footprint).
-    const double min_step = 0.2 / speed;
+    const double lip_t = lipschitz_ * speed;  // bound on |dF/dt|
+    const double step_scale = 1.0 / lip_t;
+    // Sphere-tracing steps of F / L, at least 0.5 mm; a step that is longer than F / L is
+    // certified root-free by the Lipschitz bound or subdivided, so no chord longer than 1e-7 mm
+    // is missed.
+    const double min_step = 0.5 / speed;
     double t = t0;
     double f = F(o + t * d);
     bool was_outside = f > 0.0;
@@ -354,13 +356,36 @@ class PotScene : public Scene {
       const double step = std::max(std::abs(f) * step_scale, min_step);
       const double tn = std::min(t + step, t1);
       const double fn = F(o + tn * d);
-      if (was_outside && fn <= 0.0) return Refine(o, d, t, f, tn, fn);
-      if (fn > 0.0) was_outside = true;
+      if (!was_outside) {  // started inside or on the surface: wait until we are out
+        was_outside = fn > 0.0;
+      } else if (fn <= 0.0) {
+        return Refine(o, d, t, f, tn, fn);
+      } else if (f + fn < lip_t * (tn - t)) {
+        double ta = 0, fa = 0, tb = 0, fb = 0;
+        if (Subdivide(o, d, lip_t, t, f, tn, fn, 1e-7 / speed, &ta, &fa, &tb, &fb)) {
+          return Refine(o, d, ta, fa, tb, fb);
+        }
+      }
       t = tn;
       f = fn;
-      if (tn >= t1) break;
     }
     return kInf;
+  }
+
+  // First sub-interval of [ta, tb] (F > 0 at both ends) where F drops to <= 0, found by
+  // bisection wherever the Lipschitz bound (min F >= (fa + fb - L (tb - ta)) / 2) allows a root.
+  static bool Subdivide(const cv::Vec3d& o, const cv::Vec3d& d, double lip_t, double ta, double fa,
+                        double tb, double fb, double min_len, double* ra, double* rfa, double* rb,
+                        double* rfb) {
+    if (fa + fb - lip_t * (tb - ta) > 0.0 || tb - ta < min_len) return false;
+    const double tm = 0.5 * (ta + tb);
+    const double fm = F(o + tm * d);
+    if (fm <= 0.0) {
+      *ra = ta, *rfa = fa, *rb = tm, *rfb = fm;
+      return true;
+    }
+    return Subdivide(o, d, lip_t, ta, fa, tm, fm, min_len, ra, rfa, rb, rfb) ||
+           Subdivide(o, d, lip_t, tm, fm, tb, fb, min_len, ra, rfa, rb, rfb);
   }
 
   // Illinois false position with bisection safeguard on [ta, tb], F(ta) > 0 >= F(tb).

@@ -1,0 +1,126 @@
+// Ground-truth evaluation of reconstructions against the virtual rig (see evaluate.h).
+#include "lasersnap/sim/evaluate.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
+
+namespace lasersnap::sim {
+
+PointErrorStats EvaluatePointsAgainstScene(const std::vector<cv::Vec3f>& points_in_cam_mm,
+                                           const Scene& scene, double outlier_threshold_mm,
+                                           bool object_only) {
+  PointErrorStats stats;
+  std::vector<double> errors;
+  errors.reserve(points_in_cam_mm.size());
+  double sum_sq = 0.0, sum_sq_in = 0.0;
+  size_t inliers = 0;
+  for (const cv::Vec3f& pf : points_in_cam_mm) {
+    const cv::Vec3d p(pf[0], pf[1], pf[2]);
+    const double range = cv::norm(p);
+    const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+    std::optional<Hit> hit;
+    if (finite && range > 0.0) hit = scene.Intersect(cv::Vec3d(0, 0, 0), p / range, 1e-9);
+    if (!hit) {
+      ++stats.count;
+      ++stats.num_missed;
+      ++stats.num_over_threshold;
+      continue;
+    }
+    if (object_only && !hit->is_object) {
+      ++stats.num_background;
+      continue;
+    }
+    ++stats.count;
+    const double e = std::abs(range - hit->t);
+    errors.push_back(e);
+    sum_sq += e * e;
+    stats.max_mm = std::max(stats.max_mm, e);
+    if (e > outlier_threshold_mm) {
+      ++stats.num_over_threshold;
+    } else {
+      sum_sq_in += e * e;
+      ++inliers;
+    }
+  }
+  if (!errors.empty()) {
+    stats.rms_mm = std::sqrt(sum_sq / errors.size());
+    const size_t mid = errors.size() / 2;
+    std::nth_element(errors.begin(), errors.begin() + mid, errors.end());
+    double median = errors[mid];
+    if (errors.size() % 2 == 0) {
+      median = 0.5 * (median + *std::max_element(errors.begin(), errors.begin() + mid));
+    }
+    stats.median_mm = median;
+  }
+  if (inliers > 0) stats.rms_inliers_mm = std::sqrt(sum_sq_in / inliers);
+  if (stats.count > 0) {
+    stats.fraction_over_threshold = static_cast<double>(stats.num_over_threshold) / stats.count;
+  }
+  return stats;
+}
+
+int TrueLineIdAtPoint(const cv::Vec3d& point_in_cam_mm, const Rig& rig) {
+  if (!rig.raster || rig.raster->elevation_angles_deg.empty()) {
+    ThrowUsage("TrueLineIdAtPoint needs a rig with raster elevation angles");
+  }
+  const double phi = ElevationOfPointRad(point_in_cam_mm, rig.raster->baseline_d_mm,
+                                         rig.raster->offset_a_mm);
+  const auto& angles = rig.raster->elevation_angles_deg;
+  int best = 0;
+  double best_diff = std::abs(phi - angles[0] * CV_PI / 180.0);
+  for (size_t i = 1; i < angles.size(); ++i) {
+    const double diff = std::abs(phi - angles[i] * CV_PI / 180.0);
+    if (diff < best_diff) best_diff = diff, best = static_cast<int>(i);
+  }
+  return best;
+}
+
+double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
+  const int W = shot.line_id.cols, H = shot.line_id.rows;
+  if (W == 0 || H == 0) return 0.0;
+  cv::Mat covered = cv::Mat::zeros(H, W, CV_8U);
+  std::vector<cv::Point3d> vertices(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
+  const std::vector<cv::Point2d> pixels = ProjectToPixels(vertices, rig.camera);
+  constexpr int kShift = 8;
+  constexpr double kScale = 1 << kShift;
+  for (const cv::Vec3i& f : mesh.faces) {
+    bool ok = true;
+    cv::Point poly[3];
+    for (int k = 0; k < 3; ++k) {
+      const int i = f[k];
+      if (i < 0 || static_cast<size_t>(i) >= vertices.size() || !(vertices[i].z > 0.0) ||
+          !std::isfinite(pixels[i].x) || !std::isfinite(pixels[i].y) ||
+          std::abs(pixels[i].x) > 1e6 || std::abs(pixels[i].y) > 1e6) {
+        ok = false;
+        break;
+      }
+      poly[k] = cv::Point(static_cast<int>(std::lround(pixels[i].x * kScale)),
+                          static_cast<int>(std::lround(pixels[i].y * kScale)));
+    }
+    if (ok) cv::fillConvexPoly(covered, poly, 3, cv::Scalar(255), cv::LINE_8, kShift);
+  }
+  size_t total = 0, hit = 0;
+  for (int u = 0; u < W; ++u) {
+    int top = -1, bottom = -1;
+    for (int v = 0; v < H; ++v) {
+      if (shot.line_id.at<short>(v, u) >= 0 && shot.object_mask.at<uchar>(v, u)) {
+        if (top < 0) top = v;
+        bottom = v;
+      }
+    }
+    if (top < 0) continue;
+    for (int v = top; v <= bottom; ++v) {
+      if (!shot.object_mask.at<uchar>(v, u)) continue;
+      ++total;
+      if (covered.at<uchar>(v, u)) ++hit;
+    }
+  }
+  return total == 0 ? 0.0 : static_cast<double>(hit) / total;
+}
+
+}  // namespace lasersnap::sim
