@@ -1,4 +1,4 @@
-// The calibrate-camera and calibrate-raster commands end to end on files rendered by the virtual
+// The calibrate-raster command end to end on files rendered by the virtual
 // rig: exit codes, reports, written files, and no output on failure (SPEC section 4).
 // GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
 #if defined(__GNUC__) && !defined(__clang__)
@@ -39,6 +39,13 @@ CameraIntrinsics TrueCamera() {
   return cam;
 }
 
+Rig PlainRig() {
+  Rig rig = MakePrototypeRig();
+  rig.camera = TrueCamera();
+  rig.camera.distortion.assign(5, 0.0);
+  return rig;
+}
+
 Rig TrueRig() {
   Rig rig = MakePrototypeRig();
   rig.camera = TrueCamera();
@@ -61,70 +68,14 @@ sim::WallPhoto RenderWall(const Rig& rig, double z, unsigned seed) {
   return sim::RenderWallPhoto(rig, z, opt);
 }
 
-TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
-  ScratchDir dir("calcam");
-  fs::create_directories(dir / "photos");
-  const CameraIntrinsics cam = TrueCamera();
-  const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
-  const auto poses = sim::RandomBoardPoses(target, cam, 12, 99, 330.0, 520.0, 40.0, 20.0);
-  for (size_t i = 0; i < poses.size(); ++i) {
-    sim::BoardPhotoOptions opt;
-    opt.seed = static_cast<unsigned>(i) + 1;
-    char name[32];
-    std::snprintf(name, sizeof(name), "img_%02zu.png", i);
-    ASSERT_TRUE(cv::imwrite((dir / "photos" / name).string(), sim::RenderBoardPhoto(target, poses[i], cam, opt)));
-  }
-  ASSERT_TRUE(cv::imwrite((dir / "photos" / "zz_blank.png").string(),
-                          cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80))));
-  const fs::path out = dir / "camera.yml";
-  const auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "photos") +
-                              " --board 9x6 --square-mm 15 --output " + Q(out));
-  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
-  std::printf("%s", r.out.c_str());
-  EXPECT_NE(r.out.find("12 of 13 photos used"), std::string::npos);
-  EXPECT_NE(r.out.find("retake (or delete) these photos: zz_blank.png"), std::string::npos);
-  EXPECT_NE(r.out.find("coverage:"), std::string::npos);
-  const Rig written = ReadRigFile(out);
-  EXPECT_EQ(written.camera.image_width, 640);
-  EXPECT_EQ(written.camera.image_height, 480);
-  EXPECT_LT(std::abs(written.camera.fx() / cam.fx() - 1.0), 0.003);
-  EXPECT_LT(std::abs(written.camera.cx() - cam.cx()), 2.0);
-  EXPECT_LT(std::abs(written.camera.cy() - cam.cy()), 2.0);
-  EXPECT_NE(test::ReadWholeFile(out).find("reprojection_rms_px"), std::string::npos);
-}
-
-TEST(CalibrateCameraCli, ErrorsLeaveNoFile) {
-  ScratchDir dir("calcam_err");
-  fs::create_directories(dir / "blank");
-  for (int i = 0; i < 4; ++i) {
-    cv::imwrite((dir / "blank" / ("b" + std::to_string(i) + ".png")).string(),
-                cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80)));
-  }
-  const fs::path out = dir / "camera.yml";
-  auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
-                        Q(out));
-  EXPECT_EQ(r.exit_code, 4) << r.err;
-  EXPECT_NE(r.err.find("lasersnap: error: the board was found in 0 of 4 photos"), std::string::npos) << r.err;
-  EXPECT_FALSE(fs::exists(out));
-  r = RunLasersnap("calibrate-camera --images " + Q(dir / "missing") + " --board 9x6 --square-mm 15 --output " +
-                   Q(out));
-  EXPECT_EQ(r.exit_code, 3) << r.err;
-  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9by6 --square-mm 15 --output " +
-                   Q(out));
-  EXPECT_EQ(r.exit_code, 2) << r.err;
-  std::ofstream(dir / "blank" / "broken.jpg") << "not a jpeg";
-  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
-                   Q(out));
-  EXPECT_EQ(r.exit_code, 3) << r.err;
-  EXPECT_FALSE(fs::exists(out));
-}
-
 class CalibrateRasterCli : public ::testing::Test {
  protected:
   void SetUp() override {
     Rig camera_only;
     camera_only.camera = TrueCamera();
     WriteRigFile(camera_only, dir_ / "camera.yml");
+    camera_only.camera.distortion.assign(5, 0.0);
+    WriteRigFile(camera_only, dir_ / "camera_plain.yml");
   }
   ScratchDir dir_{"calraster"};
 };
@@ -192,16 +143,17 @@ TEST_F(CalibrateRasterCli, ErrorsExitThreeOrFourAndWriteNothing) {
   const fs::path out = dir_ / "rig.yml";
   // An existing output must survive a failed run untouched.
   std::ofstream(out) << "old contents\n";
-  const std::string base = " --camera " + Q(dir_ / "camera.yml") + " --baseline-mm 105 --output " + Q(out);
+  // Rendered without distortion (three times faster), with the matching camera file.
+  const std::string base = " --camera " + Q(dir_ / "camera_plain.yml") + " --baseline-mm 105 --output " + Q(out);
 
-  Rig missing = TrueRig();
+  Rig missing = PlainRig();
   missing.raster->elevation_angles_deg.erase(missing.raster->elevation_angles_deg.begin() + 30);
   ASSERT_TRUE(cv::imwrite((dir_ / "missing.png").string(), RenderWall(missing, 450.0, 8).shot.laser_bgr));
   auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "missing.png") + " --wall-distance-mm 450" + base);
   EXPECT_EQ(r.exit_code, 4) << r.err;
   EXPECT_NE(r.err.find("a laser line is missing between lines 29 and 30"), std::string::npos) << r.err;
 
-  Rig few = TrueRig();
+  Rig few = PlainRig();
   few.raster->elevation_angles_deg = {few.raster->elevation_angles_deg[20], few.raster->elevation_angles_deg[21]};
   ASSERT_TRUE(cv::imwrite((dir_ / "few.png").string(), RenderWall(few, 450.0, 9).shot.laser_bgr));
   r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "few.png") + " --wall-distance-mm 450" + base);
@@ -221,7 +173,7 @@ TEST_F(CalibrateRasterCli, ErrorsExitThreeOrFourAndWriteNothing) {
 
   // Expected-count mismatch: the photo with one line missing has no gap at the top or bottom
   // when the top-most line is cut instead.
-  Rig cut = TrueRig();
+  Rig cut = PlainRig();
   cut.raster->elevation_angles_deg.erase(cut.raster->elevation_angles_deg.begin());
   ASSERT_TRUE(cv::imwrite((dir_ / "wall.png").string(), RenderWall(cut, 450.0, 10).shot.laser_bgr));
   r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") + " --wall-distance-mm 450 --num-lines 60" + base);

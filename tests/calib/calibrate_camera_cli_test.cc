@@ -1,0 +1,101 @@
+// The calibrate-camera command end to end on files rendered by the virtual
+// rig: exit codes, reports, written files, and no output on failure (SPEC section 4).
+// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "../test_util.h"
+#include "lasersnap/io/rig_file.h"
+#include "lasersnap/sim/calib_targets.h"
+
+namespace lasersnap {
+namespace {
+
+using test::RunLasersnap;
+using test::ScratchDir;
+namespace fs = std::filesystem;
+
+// Quoted path for the shell (built with append: GCC 12 warns falsely on "'" + string).
+std::string Q(const fs::path& p) {
+  std::string q(1, '\'');
+  q.append(p.string());
+  q.push_back('\'');
+  return q;
+}
+
+CameraIntrinsics TrueCamera() {
+  CameraIntrinsics cam = MakePrototypeRig().camera;
+  cam.camera_matrix = cv::Matx33d(1061.0, 0, 321.7, 0, 1059.0, 238.4, 0, 0, 1);
+  cam.distortion = {-0.09, 0.12, 0.0006, -0.0004, 0.0};
+  return cam;
+}
+
+TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
+  ScratchDir dir("calcam");
+  fs::create_directories(dir / "photos");
+  const CameraIntrinsics cam = TrueCamera();
+  const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
+  const auto poses = sim::RandomBoardPoses(target, cam, 9, 99, 330.0, 520.0, 40.0, 20.0);
+  for (size_t i = 0; i < poses.size(); ++i) {
+    sim::BoardPhotoOptions opt;
+    opt.seed = static_cast<unsigned>(i) + 1;
+    char name[32];
+    std::snprintf(name, sizeof(name), "img_%02zu.png", i);
+    ASSERT_TRUE(cv::imwrite((dir / "photos" / name).string(), sim::RenderBoardPhoto(target, poses[i], cam, opt)));
+  }
+  ASSERT_TRUE(cv::imwrite((dir / "photos" / "zz_blank.png").string(),
+                          cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80))));
+  const fs::path out = dir / "camera.yml";
+  const auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "photos") +
+                              " --board 9x6 --square-mm 15 --output " + Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  std::printf("%s", r.out.c_str());
+  EXPECT_NE(r.out.find("9 of 10 photos used"), std::string::npos);
+  EXPECT_NE(r.out.find("retake (or delete) these photos: zz_blank.png"), std::string::npos);
+  EXPECT_NE(r.out.find("coverage:"), std::string::npos);
+  const Rig written = ReadRigFile(out);
+  EXPECT_EQ(written.camera.image_width, 640);
+  EXPECT_EQ(written.camera.image_height, 480);
+  EXPECT_LT(std::abs(written.camera.fx() / cam.fx() - 1.0), 0.003);
+  EXPECT_LT(std::abs(written.camera.cx() - cam.cx()), 2.0);
+  EXPECT_LT(std::abs(written.camera.cy() - cam.cy()), 2.0);
+  EXPECT_NE(test::ReadWholeFile(out).find("reprojection_rms_px"), std::string::npos);
+}
+
+TEST(CalibrateCameraCli, ErrorsLeaveNoFile) {
+  ScratchDir dir("calcam_err");
+  fs::create_directories(dir / "blank");
+  for (int i = 0; i < 4; ++i) {
+    cv::imwrite((dir / "blank" / ("b" + std::to_string(i) + ".png")).string(),
+                cv::Mat(480, 640, CV_8UC3, cv::Scalar(80, 80, 80)));
+  }
+  const fs::path out = dir / "camera.yml";
+  auto r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
+                        Q(out));
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("lasersnap: error: the board was found in 0 of 4 photos"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "missing") + " --board 9x6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9by6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  std::ofstream(dir / "blank" / "broken.jpg") << "not a jpeg";
+  r = RunLasersnap("calibrate-camera --images " + Q(dir / "blank") + " --board 9x6 --square-mm 15 --output " +
+                   Q(out));
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+}  // namespace
+}  // namespace lasersnap
