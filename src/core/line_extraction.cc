@@ -203,20 +203,15 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         const float half = bg_wide + 0.5f * (peak - bg_wide);
         float left = 0.f, right = 0.f;
         {
-          // Walk down each flank while it stays above half height and keeps falling: a trough
-          // before half height means a resolved neighbouring line, not a broad blob.
+          // Lines squeezed closer than about 3 px (a rim seen at a grazing angle) merge into
+          // one broad profile here and are rejected with the blobs: their centres are too biased
+          // by the neighbours to triangulate (measured: ids and depth go wrong there).
           int r = v;
-          while (r > 0 && s.at<float>(r - 1, u) > half && s.at<float>(r - 1, u) <= s.at<float>(r, u) &&
-                 v - r < 2 * max_width) {
-            --r;
-          }
+          while (r > 0 && s.at<float>(r - 1, u) > half && v - r < 2 * max_width) --r;
           const float a = s.at<float>(std::max(r - 1, 0), u), b = s.at<float>(r, u);
           left = (v - r) + (b > a ? (b - half) / (b - a) : 0.f);
           r = v;
-          while (r + 1 < s.rows && s.at<float>(r + 1, u) > half && s.at<float>(r + 1, u) <= s.at<float>(r, u) &&
-                 r - v < 2 * max_width) {
-            ++r;
-          }
+          while (r + 1 < s.rows && s.at<float>(r + 1, u) > half && r - v < 2 * max_width) ++r;
           const float c = s.at<float>(std::min(r + 1, s.rows - 1), u), d = s.at<float>(r, u);
           right = (r - v) + (d > c ? (d - half) / (d - c) : 0.f);
         }
