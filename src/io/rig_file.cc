@@ -26,6 +26,7 @@ namespace {
 constexpr size_t kMaxRigFileBytes = 1 << 20;  // rig files are a few kB; refuse anything > 1 MiB
 constexpr int kMaxNesting = 64;               // maps/sequences inside each other
 constexpr int kMaxMatrixElements = 1 << 16;
+constexpr int kMaxIndentColumns = 256;        // block nesting depth <= indentation
 
 [[noreturn]] void BadKey(const std::string& what, const std::string& key, const std::string& why) {
   ThrowBadInput(what + ": invalid rig: key '" + key + "' " + why);
@@ -97,7 +98,9 @@ int MaxFlowNesting(const std::string& text) {
 //    and throw std::length_error instead of a parse error;
 //  - a document whose first key is indented (" a: 1", or "--- a: 1") followed by less indented
 //    '-' lines makes the parser loop forever;
-//  - further documents ("---" / "..." after content) are not what a rig file holds.
+//  - further documents ("---" / "..." after content) are not what a rig file holds;
+//  - deep nesting on one line ("- - - - ... 1", "a: a: a: ... 1") or by huge indentation
+//    overflows the stack of the recursive parser.
 // PrepareText refuses lone carriage returns first, so "indentation" here is what OpenCV sees.
 void CheckLayout(const std::string& text, size_t begin, const std::string& what) {
   bool content_seen = false, document_marker_seen = false;
@@ -113,6 +116,30 @@ void CheckLayout(const std::string& text, size_t begin, const std::string& what)
     if (first == std::string::npos || line[first] == '#') continue;  // blank or comment
     const std::string where = "line " + std::to_string(line_no) + ": ";
     if (line[first] == ':') BadFile(what, where + "a key is empty (the line starts with ':')");
+    // The parser recurses once per level; "- - - ... 1" or "a: a: a: ... 1" on one line, or a
+    // huge indentation, overflow the stack (found by a 200 kB "- - -" input). Rig files nest a
+    // few levels; refuse lines that could nest deeper than a few hundred.
+    if (first > static_cast<size_t>(kMaxIndentColumns)) {
+      BadFile(what, where + "indented by more than " + std::to_string(kMaxIndentColumns) + " columns");
+    }
+    int inline_levels = 0;
+    char quote = 0;
+    for (size_t i = first; i < line.size(); ++i) {
+      const char c = line[i];
+      if (quote) {
+        if (c == '\\' && quote == '"') ++i;
+        else if (c == quote) quote = 0;
+        continue;
+      }
+      if (c == '"' || c == '\'') quote = c;
+      else if (c == '#' && i > 0 && line[i - 1] == ' ') break;  // comment
+      else if (c == '-' && (i + 1 == line.size() || line[i + 1] == ' ') &&
+               (i == first || line[i - 1] == ' ')) ++inline_levels;  // "- " sequence entry
+      else if (c == ':' && (i + 1 == line.size() || line[i + 1] == ' ')) ++inline_levels;  // "key: "
+    }
+    if (inline_levels > kMaxNesting) {
+      BadFile(what, where + "more than " + std::to_string(kMaxNesting) + " nested keys or '- ' entries on one line");
+    }
     const bool marker = line.compare(0, 3, "---") == 0 || line.compare(0, 3, "...") == 0;
     if (!content_seen) {
       if (line[0] == '%') continue;  // directive (%YAML:1.0)

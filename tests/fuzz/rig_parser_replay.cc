@@ -138,8 +138,14 @@ int main(int argc, char** argv) {
   for (const auto& f : files) corpus.push_back(ReadFile(f));
   const auto start = std::chrono::steady_clock::now();
   for (const std::string& input : corpus) Run(input);
+  // Large seeds (stack-depth crashers) are replayed but not mutated: keeps the run short.
+  std::vector<std::string> small;
+  for (const std::string& input : corpus) {
+    if (input.size() <= 16384) small.push_back(input);
+  }
+  if (small.empty()) small = corpus;
   std::mt19937 rng(seed);
-  for (long i = 0; i < mutations; ++i) Run(Mutate(corpus, rng));
+  for (long i = 0; i < mutations; ++i) Run(Mutate(small, rng));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("rig_parser_replay: %zu seed files + %ld mutations in %.2f s, no finding\n", corpus.size(),
               mutations, seconds);

@@ -333,6 +333,13 @@ std::vector<BadCase> BadCases() {
       {"indented_root", "%YAML:1.0\n---\n s: 1\n-1\n-x\n", "line 3: the top-level keys must start in the first column"},
       {"key_on_marker_line", "%YAML:1.0\n--- s: 1\n-1\n-x\n", "line 2: put the first key on its own line"},
       {"lone_cr_before_indented_root", "\r\r%L:1\n   rows: 1\n-1\n-x\n", "stray carriage return at offset 0"},
+      // inputs that overflow the stack of OpenCV 4.6's recursive parser
+      {"deep_dashes", "%YAML:1.0\n---\n" + [] { std::string d; for (int i = 0; i < 200000; ++i) d += "- "; return d; }() + "1\n",
+       "line 3: more than 64 nested keys or '- ' entries on one line"},
+      {"deep_colons", "%YAML:1.0\n---\n" + [] { std::string d; for (int i = 0; i < 100000; ++i) d += "a: "; return d; }() + "1\n",
+       "line 3: more than 64 nested keys"},
+      {"deep_indent", "%YAML:1.0\n---\n" + [] { std::string d; for (int i = 0; i < 1000; ++i) d += std::string(i, ' ') + "k:\n"; return d; }() + "v: 1\n",
+       "indented by more than 256 columns"},
       {"second_document", v + "---\nimage_width: 320\n", "holds one YAML document"},
       // empty / garbage
       {"empty", "", "the file is empty"},
