@@ -157,14 +157,18 @@ bool ParseInt(std::string_view s, long long& v) {
   return r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
 
-// The texture file named by map_Kd in an MTL (last word of the line; options are skipped).
+// The texture file named by map_Kd in an MTL (options such as -o are skipped).
 std::string TextureFromMtl(const fs::path& mtl_path) {
   std::ifstream in(mtl_path, std::ios::binary);
   if (!in) ThrowBadInput(mtl_path.string() + ": material file named by mtllib cannot be opened");
   std::string line;
   while (std::getline(in, line)) {
     const auto words = SplitWords(line);
-    if (words.size() >= 2 && words[0] == "map_Kd") return std::string(words.back());
+    if (words.size() >= 2 && words[0] == "map_Kd") {
+      // "map_Kd -o u v file" -> last word; "map_Kd my scan_texture.png" -> the rest of the line.
+      if (words[1].front() == '-') return std::string(words.back());
+      return std::string(Trim(std::string_view(line).substr(line.find("map_Kd") + 6)));
+    }
   }
   return {};
 }

@@ -116,6 +116,16 @@ TEST(MeshIo, ObjTextureCoordinatesFollowSpec) {
   EXPECT_EQ(faces[2], "f 3/3 4/4 1/1");
 }
 
+TEST(MeshIo, ObjNameWithSpaces) {
+  test::ScratchDir dir("obj_spaces");
+  const Mesh mesh = test::MakeTexturedGridMesh(4, 3);
+  WriteMesh(mesh, dir / "my scan.obj");
+  EXPECT_EQ(FilesIn(dir.path()), (std::set<std::string>{"my scan.obj", "my scan.mtl", "my scan_texture.png"}));
+  const Mesh back = ReadMesh(dir / "my scan.obj");
+  ExpectSameVertices(mesh, back);
+  EXPECT_EQ(cv::norm(back.texture_bgr, mesh.texture_bgr, cv::NORM_INF), 0.0);
+}
+
 TEST(MeshIo, ObjWithoutTextureHasNoVtNorMaterial) {
   test::ScratchDir dir("obj_plain");
   Mesh mesh = test::MakeTexturedGridMesh(4, 3);
