@@ -443,7 +443,7 @@ std::string FormatCameraCalibrationReport(const CameraCalibration& cal) {
     out << "\n";
   }
   const CoverageReport& cov = cal.coverage;
-  out << "coverage: corners fall in " << Fixed(cov.covered_percent, 0) << " % of a "
+  out << "coverage: corners fall in " << Fixed(cov.covered_percent, 0) << " % of the cells of a "
       << cov.grid_cols << "x" << cov.grid_rows << " grid over the image; their convex hull covers "
       << Fixed(cov.hull_percent, 0) << " % of the image area\n";
   if (cov.empty_regions.empty()) {

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "../test_util.h"
+#include "lasersnap/calib/camera_calibration.h"
 #include "lasersnap/io/rig_file.h"
 #include "lasersnap/sim/calib_targets.h"
 
@@ -69,6 +70,40 @@ TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
   EXPECT_LT(std::abs(written.camera.cx() - cam.cx()), 2.0);
   EXPECT_LT(std::abs(written.camera.cy() - cam.cy()), 2.0);
   EXPECT_NE(test::ReadWholeFile(out).find("reprojection_rms_px"), std::string::npos);
+}
+
+TEST(CalibrateCameraCli, CharucoBoard) {
+  ScratchDir dir("calcam_charuco");
+  const CameraIntrinsics cam = TrueCamera();
+  // The board the user printed, drawn by the same code the detector uses.
+  const auto r0 = RunLasersnap("calibrate-camera --help");
+  ASSERT_EQ(r0.exit_code, 0);
+  EXPECT_NE(r0.out.find("--charuco"), std::string::npos);
+  calib::BoardSpec board;
+  board.type = calib::BoardType::kCharuco;
+  board.cols = 8;
+  board.rows = 6;
+  board.square_mm = 20.0;
+  board.marker_mm = 14.0;
+  if (!calib::HaveCharucoSupport()) GTEST_SKIP() << "no aruco module";
+  const sim::PlanarTarget target = sim::MakeTextureTarget(calib::DrawCharucoBoard(board, 60), 20.0, 60, 8.0);
+  const auto poses = sim::RandomBoardPoses(target, cam, 8, 17, 420.0, 560.0, 40.0, 20.0);
+  std::string files;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    sim::BoardPhotoOptions opt;
+    opt.seed = static_cast<unsigned>(i) + 50;
+    const fs::path p = dir / ("c" + std::to_string(i) + ".png");
+    ASSERT_TRUE(cv::imwrite(p.string(), sim::RenderBoardPhoto(target, poses[i], cam, opt)));
+    files += " " + Q(p);
+  }
+  const fs::path out = dir / "camera.yml";
+  const auto r = RunLasersnap("calibrate-camera --images" + files +
+                              " --charuco --board 8x6 --square-mm 20 --marker-mm 14 --output " + Q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("8 of 8 photos used"), std::string::npos) << r.out;
+  const Rig written = ReadRigFile(out);
+  std::printf("[calib] CLI charuco 8 photos: fx err %.3f %%\n", 100.0 * std::abs(written.camera.fx() / cam.fx() - 1.0));
+  EXPECT_LT(std::abs(written.camera.fx() / cam.fx() - 1.0), 0.005);
 }
 
 TEST(CalibrateCameraCli, ErrorsLeaveNoFile) {
