@@ -1,0 +1,126 @@
+// `lasersnap reconstruct` as users run it: exit codes, one-line errors, no partial outputs
+// (SPEC section 4), the three mesh formats and the JSON report.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "../test_util.h"
+#include "lasersnap/core/rig.h"
+#include "lasersnap/io/mesh_io.h"
+#include "lasersnap/io/rig_file.h"
+#include "lasersnap/sim/raster_render.h"
+#include "lasersnap/sim/scene.h"
+
+namespace lasersnap {
+namespace {
+
+namespace fs = std::filesystem;
+using test::RunLasersnap;
+using test::ScratchDir;
+
+class ReconstructCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new ScratchDir("reconstruct_cli");
+    sim::ImagingOptions imaging = sim::RealisticImaging();
+    imaging.supersample = 2;
+    const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("sphere"), MakePrototypeRig(), imaging);
+    sim::WriteRasterShot(shot, dir_->path(), ".png", false);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string P(const std::string& name) { return "'" + (dir_->path() / name).string() + "'"; }
+  static std::string Inputs() {
+    return "--laser " + P("laser.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml");
+  }
+  static ScratchDir* dir_;
+};
+ScratchDir* ReconstructCli::dir_ = nullptr;
+
+TEST_F(ReconstructCli, WritesEachFormatAndTheReport) {
+  for (const std::string ext : {".obj", ".ply", ".stl"}) {
+    const fs::path out = dir_->path() / ("mesh" + ext);
+    const auto r = RunLasersnap("reconstruct " + Inputs() + " --output '" + out.string() +
+                                "' --json-report " + P("report" + ext + ".json"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("triangles"), std::string::npos) << r.out;
+    const Mesh mesh = ReadMesh(out);
+    EXPECT_GT(mesh.NumFaces(), 5000u) << ext;
+    const std::string json = test::ReadWholeFile(dir_->path() / ("report" + ext + ".json"));
+    EXPECT_NE(json.find("\"timings_ms\""), std::string::npos);
+  }
+  EXPECT_TRUE(fs::exists(dir_->path() / "mesh.mtl"));
+  // Progress went to stderr as plain lines (not a terminal here), results to stdout.
+  const auto r = RunLasersnap("reconstruct " + Inputs() + " --output " + P("again.ply"));
+  EXPECT_NE(r.err.find("lasersnap:"), std::string::npos);
+  EXPECT_EQ(r.err.find("\r"), std::string::npos);
+}
+
+TEST_F(ReconstructCli, NoFillHolesGivesFewerVertices) {
+  ASSERT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("filled.ply")).exit_code, 0);
+  ASSERT_EQ(RunLasersnap("reconstruct " + Inputs() + " --no-fill-holes --output " + P("open.ply")).exit_code, 0);
+  EXPECT_LT(ReadPly(dir_->path() / "open.ply").NumVertices(), ReadPly(dir_->path() / "filled.ply").NumVertices());
+}
+
+TEST_F(ReconstructCli, UsageErrorsExitTwo) {
+  EXPECT_EQ(RunLasersnap("reconstruct --laser x.png").exit_code, 2);
+  EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.xyz")).exit_code, 2);
+  EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.obj") + " --threshold abc").exit_code, 2);
+  EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.obj") + " --bogus").exit_code, 2);
+  EXPECT_EQ(RunLasersnap("frobnicate").exit_code, 2);
+  const auto help = RunLasersnap("reconstruct --help");
+  EXPECT_EQ(help.exit_code, 0);
+  for (const char* opt : {"--laser", "--texture", "--rig", "--output", "--no-fill-holes", "--threshold", "--json-report"}) {
+    EXPECT_NE(help.out.find(opt), std::string::npos) << opt;
+  }
+  EXPECT_FALSE(fs::exists(dir_->path() / "m.obj"));
+}
+
+TEST_F(ReconstructCli, BadInputExitsThreeAndWritesNothing) {
+  // An existing output must survive a failed run untouched.
+  const fs::path keep = dir_->path() / "keep.ply";
+  { std::ofstream(keep) << "precious"; }
+  std::ofstream(dir_->path() / "corrupt.png") << "not a png at all";
+  cv::Mat small(100, 100, CV_8UC3, cv::Scalar(0, 0, 200));
+  cv::imwrite((dir_->path() / "small.png").string(), small);
+  std::ofstream(dir_->path() / "bad_rig.yml") << "%YAML:1.0\n---\nimage_width: 640\n";
+  const std::string out = " --output '" + keep.string() + "'";
+  const std::string cases[] = {
+      "--laser " + P("missing.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml"),
+      "--laser " + P("corrupt.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml"),
+      "--laser " + P("small.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml"),
+      "--laser " + P("laser.png") + " --texture " + P("texture.png") + " --rig " + P("bad_rig.yml"),
+      "--laser " + P("laser.png") + " --texture " + P("texture.png") + " --rig " + P("missing.yml"),
+  };
+  for (const std::string& c : cases) {
+    const auto r = RunLasersnap("reconstruct " + c + out);
+    EXPECT_EQ(r.exit_code, 3) << c << "\n" << r.err;
+    EXPECT_EQ(r.err.rfind("lasersnap: error: ", 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_EQ(test::ReadWholeFile(keep), "precious");
+  }
+}
+
+TEST_F(ReconstructCli, NoLinesOrNoTopLineExitsFour) {
+  cv::Mat dark(480, 640, CV_8UC3, cv::Scalar(10, 10, 10));
+  cv::imwrite((dir_->path() / "dark.png").string(), dark);
+  const auto r = RunLasersnap("reconstruct --laser " + P("dark.png") + " --texture " + P("texture.png") +
+                              " --rig " + P("rig.yml") + " --output " + P("none.obj"));
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("no laser lines"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_->path() / "none.obj"));
+  EXPECT_FALSE(fs::exists(dir_->path() / "none.mtl"));
+  // The upper part dark: the top-most visible line is not line 1.
+  cv::Mat cut = cv::imread((dir_->path() / "laser.png").string());
+  cut(cv::Rect(0, 0, 640, 300)).setTo(cv::Scalar(10, 10, 10));
+  cv::imwrite((dir_->path() / "cut.png").string(), cut);
+  const auto t = RunLasersnap("reconstruct --laser " + P("cut.png") + " --texture " + P("texture.png") +
+                              " --rig " + P("rig.yml") + " --output " + P("cut.obj"));
+  EXPECT_EQ(t.exit_code, 4) << t.err;
+  EXPECT_NE(t.err.find("top-most"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(dir_->path() / "cut.obj"));
+}
+
+}  // namespace
+}  // namespace lasersnap
