@@ -2,6 +2,7 @@
 #include "lasersnap/hw/camera.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <mutex>
@@ -54,7 +55,8 @@ class Webcam : public Camera {
  public:
   Webcam(const std::string& device, WebcamOptions options) : device_(device), options_(options) {
     bool opened = false;
-    if (!device.empty() && std::all_of(device.begin(), device.end(), ::isdigit)) {
+    if (!device.empty() && std::all_of(device.begin(), device.end(),
+                                        [](unsigned char c) { return std::isdigit(c) != 0; })) {
       opened = capture_.open(std::stoi(device), cv::CAP_V4L2);
     } else {
       if (!fs::exists(device)) {

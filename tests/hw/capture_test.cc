@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "../test_util.h"
@@ -45,7 +46,14 @@ struct SimRig {
       auto d = device;
       o.flash = [d](double ms) { return d->FireFlash(ms); };
     }
-    return OpenSimulatedCamera(MakeRasterSceneSource(scene, rig, "clean"), o);
+    return OpenSimulatedCamera(Source(scene), o);
+  }
+  // One renderer per scene for the whole test program: each renders its photos once.
+  SimFrameSource Source(const std::string& scene) {
+    static std::map<std::string, SimFrameSource> sources;
+    auto it = sources.find(scene);
+    if (it == sources.end()) it = sources.emplace(scene, MakeRasterSceneSource(scene, rig, "clean")).first;
+    return it->second;
   }
 };
 
@@ -205,7 +213,7 @@ TEST(Capture, LaserRasterOutsideTheExposureFailsVerification) {
   SimCameraOptions co;
   auto d = sim.device;
   co.flash = [d](double ms) { return d->FireFlash(ms); };
-  auto texture_only = MakeRasterSceneSource("plane", sim.rig, "clean");
+  auto texture_only = sim.Source("plane");
   auto camera = OpenSimulatedCamera(
       [texture_only](int shot, double) { return texture_only(shot, 0.0); }, co);
   CaptureOptions o;
@@ -231,8 +239,8 @@ TEST(Capture, LaserRasterOutsideTheExposureFailsVerification) {
 
 SerialControllerOptions FastSerial() {
   SerialControllerOptions s;
-  s.reply_timeout_ms = 300;
-  s.reconnect_timeout_ms = 300;
+  s.reply_timeout_ms = 150;
+  s.reconnect_timeout_ms = 150;
   return s;
 }
 
@@ -294,8 +302,10 @@ TEST(Capture, CommandLineSimCaptureAndReconstruct) {
   EXPECT_TRUE(fs::exists(out / "pair_0001.ply"));
   EXPECT_NE(ok.out.find("mesh:"), std::string::npos);
 
+  // (Replaying the pair just saved keeps this quick: no second render.)
   const auto unplug = test::RunLasersnap("capture --camera sim --controller sim --sim-fault "
-                                         "unplug:1 --output-dir '" + out.string() + "'");
+                                         "unplug:1 --replay '" + out.string() + "' --output-dir '" +
+                                         out.string() + "'");
   EXPECT_EQ(unplug.exit_code, 1);
   EXPECT_NE(unplug.err.find("\nlasersnap: error: "), std::string::npos) << unplug.err;
   EXPECT_NE(unplug.err.find("unplugged"), std::string::npos);
