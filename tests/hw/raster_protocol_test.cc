@@ -3,7 +3,10 @@
 // answering, answers garbage or disappears mid-sequence: clear error, bounded time.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <chrono>
+#include <cstdio>
 #include <memory>
 #include <thread>
 
@@ -152,6 +155,33 @@ TEST(RasterProtocol, MissingPortAndBusyPortAreClearErrors) {
   } catch (const HardwareError& e) {
     EXPECT_EQ(e.kind(), HwErrorKind::kBusy);
   }
+}
+
+// A USB serial device that drops off the bus and comes back (udev re-creates its
+// /dev/serial/by-id/... symlink to a new tty): the client reconnects and retries the command.
+TEST(RasterProtocol, ReconnectsWhenTheDeviceComesBackUnderTheSameName) {
+  const std::string link = ::testing::TempDir() + "lasersnap_by_id_" + std::to_string(::getpid());
+  std::remove(link.c_str());
+  auto device_a = std::make_shared<SimulatedRasterDevice>();
+  PtyFaults faults;
+  faults.vanish_after = 2;  // VERSION, ARM; the third command unplugs it
+  PtyRasterController a(device_a, faults);
+  ASSERT_EQ(::symlink(a.slave_path().c_str(), link.c_str()), 0);
+  SerialControllerOptions o = FastOptions();
+  o.reconnect_timeout_ms = 1000;
+  SerialRasterController controller(link, o);
+  controller.Arm();
+  // The device re-enumerates as another tty before the next command.
+  auto device_b = std::make_shared<SimulatedRasterDevice>();
+  PtyRasterController b(device_b);
+  const std::string tmp_link = link + ".new";
+  ASSERT_EQ(::symlink(b.slave_path().c_str(), tmp_link.c_str()), 0);
+  ASSERT_EQ(std::rename(tmp_link.c_str(), link.c_str()), 0);
+  const RasterControllerStatus s = controller.Status();  // A vanishes, B answers
+  EXPECT_TRUE(a.vanished());
+  EXPECT_EQ(s.state, "idle");  // the new device has just booted: the sequence is gone
+  EXPECT_EQ(b.commands_seen(), 1);
+  std::remove(link.c_str());
 }
 
 TEST(SerialPort, ReadLineTimesOutWithoutData) {
