@@ -1,0 +1,126 @@
+// Speed of every reconstruction stage and of the whole, at 640x480, 1280x960 and 1600x1200, on
+// virtual-rig photos of the head (realistic imaging), next to the time OpenCV takes to decode
+// the same JPEG pair. Issue 3's goal: the whole (without decoding) under 3x the decode time.
+// Run: build/tests/bench/reconstruction_bench --benchmark_repetitions=5
+#include <map>
+#include <memory>
+
+#include <benchmark/benchmark.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "lasersnap/core/reconstruction.h"
+#include "lasersnap/sim/raster_render.h"
+#include "lasersnap/sim/scene.h"
+
+namespace lasersnap {
+namespace {
+
+struct Fixture {
+  Rig rig;
+  cv::Mat laser, texture;
+  std::vector<uchar> laser_jpeg, texture_jpeg;
+  ReconstructionResult result;  // of a full run, input to the single-stage benchmarks
+};
+
+// The prototype rig scaled to another resolution (same field of view).
+Rig ScaledRig(int width) {
+  Rig rig = MakePrototypeRig();
+  const double s = width / 640.0;
+  rig.camera.image_width = width;
+  rig.camera.image_height = static_cast<int>(480 * s);
+  rig.camera.camera_matrix(0, 0) *= s;
+  rig.camera.camera_matrix(1, 1) *= s;
+  rig.camera.camera_matrix(0, 2) = (rig.camera.camera_matrix(0, 2) + 0.5) * s - 0.5;
+  rig.camera.camera_matrix(1, 2) = (rig.camera.camera_matrix(1, 2) + 0.5) * s - 0.5;
+  return rig;
+}
+
+const Fixture& Get(int width) {
+  static std::map<int, std::unique_ptr<Fixture>> cache;
+  auto& f = cache[width];
+  if (!f) {
+    f = std::make_unique<Fixture>();
+    sim::ImagingOptions imaging = sim::RealisticImaging();
+    imaging.supersample = 2;
+    const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), ScaledRig(width), imaging);
+    f->rig = shot.rig;
+    f->laser_jpeg = shot.laser_jpeg;
+    f->texture_jpeg = shot.texture_jpeg;
+    f->laser = shot.laser_bgr;
+    f->texture = shot.texture_bgr;
+    f->result = Reconstruct(f->laser, f->texture, f->rig, ReconstructionOptions{});
+  }
+  return *f;
+}
+
+void BM_DecodeJpegPair(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(cv::imdecode(f.laser_jpeg, cv::IMREAD_COLOR));
+    benchmark::DoNotOptimize(cv::imdecode(f.texture_jpeg, cv::IMREAD_COLOR));
+  }
+}
+
+void BM_Whole(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(Reconstruct(f.laser, f.texture, f.rig, ReconstructionOptions{}));
+  state.counters["vertices"] = static_cast<double>(f.result.mesh.NumVertices());
+}
+
+void BM_ExtractLines(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(ExtractLinePeaks(f.laser, LineExtractionOptions{}, f.texture));
+}
+
+void BM_Segments(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(GroupIntoSegments(f.result.peaks, SegmentOptions{}));
+}
+
+void BM_Label(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::vector<Segment> segments = GroupIntoSegments(f.result.peaks, SegmentOptions{});
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(LabelSegments(segments, f.rig, LabelOptions{}));
+  }
+}
+
+void BM_Triangulate(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(TriangulateSegments(f.result.segments, f.rig, TriangulationOptions{}));
+}
+
+void BM_RemoveOutliers(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(RemoveOutliers(f.result.samples, CleanupOptions{}));
+}
+
+void BM_FillHoles(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(FillHoles(f.result.cleanup.kept, f.rig, HoleFillOptions{}));
+}
+
+void BM_BuildMesh(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  std::vector<Sample3D> all = f.result.cleanup.kept;
+  all.insert(all.end(), f.result.filled.begin(), f.result.filled.end());
+  for (auto _ : state) benchmark::DoNotOptimize(BuildMesh(all, f.rig, f.texture, MeshOptions{}));
+}
+
+#define LASERSNAP_SIZES ->Arg(640)->Arg(1280)->Arg(1600)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_DecodeJpegPair) LASERSNAP_SIZES;
+BENCHMARK(BM_Whole) LASERSNAP_SIZES;
+BENCHMARK(BM_ExtractLines) LASERSNAP_SIZES;
+BENCHMARK(BM_Segments) LASERSNAP_SIZES;
+BENCHMARK(BM_Label) LASERSNAP_SIZES;
+BENCHMARK(BM_Triangulate) LASERSNAP_SIZES;
+BENCHMARK(BM_RemoveOutliers) LASERSNAP_SIZES;
+BENCHMARK(BM_FillHoles) LASERSNAP_SIZES;
+BENCHMARK(BM_BuildMesh) LASERSNAP_SIZES;
+
+}  // namespace
+}  // namespace lasersnap
+
+BENCHMARK_MAIN();
