@@ -254,20 +254,61 @@ class PotScene : public Scene {
       r_max_ = std::max(r_max_, Radius(y));
     }
     lipschitz_ = std::sqrt(1.0 + (1.2 * max_slope) * (1.2 * max_slope));
+    // Bounding radius per horizontal slab: the sampled maximum plus the slope times the
+    // sample spacing (so it bounds r between samples) plus a margin.
+    const double slab_h = (kBottom - kTop + 2.0) / kSlabs;
+    for (int k = 0; k < kSlabs; ++k) {
+      const double ya = kTop - 1.0 + k * slab_h;
+      double r = 0.0;
+      for (int i = 0; i <= 200; ++i) {
+        r = std::max(r, Radius(std::clamp(ya + slab_h * i / 200.0, kTop, kBottom)));
+      }
+      slab_radius_[k] = r + 1.2 * max_slope * slab_h / 200.0 + 0.05;
+    }
   }
-  // exp(-u) with the tail beyond u = 60 (below 1e-26) dropped: part of the profile's
-  // definition, so render and ground truth agree exactly; saves most exp() calls.
-  static double Bump(double u) { return u > 60.0 ? 0.0 : std::exp(-u); }
+  // The profile r(y): a natural cubic spline (C2, so normals and curvature are continuous)
+  // through kProfileKnots radii at s = (y - top) / (bottom - top) = 0, 0.1, ..., 1: flared
+  // lip, narrow neck, wide belly, foot. Polynomial, so F costs a few multiplications.
+  struct Profile {
+    static constexpr int kKnots = 11;
+    double r[kKnots] = {35.0, 28.0, 26.0, 33.0, 48.0, 62.0, 68.0, 66.0, 57.0, 46.0, 40.0};
+    double m[kKnots] = {};  // second derivatives d2r/ds2 at the knots
+    Profile() {
+      const double h = 1.0 / (kKnots - 1);
+      // Thomas algorithm for m[i-1] + 4 m[i] + m[i+1] = 6 (r[i+1] - 2 r[i] + r[i-1]) / h^2.
+      double cp[kKnots] = {}, dp[kKnots] = {};
+      for (int i = 1; i < kKnots - 1; ++i) {
+        const double rhs = 6.0 * (r[i + 1] - 2.0 * r[i] + r[i - 1]) / (h * h);
+        const double denom = 4.0 - (i > 1 ? cp[i - 1] : 0.0);
+        cp[i] = 1.0 / denom;
+        dp[i] = (rhs - (i > 1 ? dp[i - 1] : 0.0)) / denom;
+      }
+      for (int i = kKnots - 2; i >= 1; --i) m[i] = dp[i] - cp[i] * m[i + 1];
+    }
+    // r(s) and dr/ds.
+    void Eval(double s, double* value, double* slope) const {
+      const double h = 1.0 / (kKnots - 1);
+      s = std::clamp(s, 0.0, 1.0);
+      const int i = std::min(static_cast<int>(s / h), kKnots - 2);
+      const double x = s - i * h;
+      const double A = (m[i + 1] - m[i]) / (6.0 * h);
+      const double B = (r[i + 1] - r[i]) / h - h * (2.0 * m[i] + m[i + 1]) / 6.0;
+      *value = ((A * x + 0.5 * m[i]) * x + B) * x + r[i];
+      if (slope) *slope = (3.0 * A * x + m[i]) * x + B;
+    }
+  };
+  static const Profile& TheProfile() {
+    static const Profile profile;
+    return profile;
+  }
   static double Radius(double y) {
-    const double s = (y - kTop) / (kBottom - kTop);
-    return 24.0 + 44.0 * Bump(Sq((s - 0.62) / 0.24)) + 11.0 * Bump(Sq(s / 0.06)) +
-           12.0 * Bump(Sq((s - 1.0) / 0.12));
+    double r = 0.0;
+    TheProfile().Eval((y - kTop) / (kBottom - kTop), &r, nullptr);
+    return r;
   }
   static double RadiusSlope(double y) {  // dr/dy
-    const double s = (y - kTop) / (kBottom - kTop);
-    const double drds = 44.0 * Bump(Sq((s - 0.62) / 0.24)) * (-2.0 * (s - 0.62) / Sq(0.24)) +
-                        11.0 * Bump(Sq(s / 0.06)) * (-2.0 * s / Sq(0.06)) +
-                        12.0 * Bump(Sq((s - 1.0) / 0.12)) * (-2.0 * (s - 1.0) / Sq(0.12));
+    double r = 0.0, drds = 0.0;
+    TheProfile().Eval((y - kTop) / (kBottom - kTop), &r, &drds);
     return drds / (kBottom - kTop);
   }
   static double F(const cv::Vec3d& p) {
@@ -342,32 +383,75 @@ class PotScene : public Scene {
       return kInf;
     }
     if (!(t0 < t1)) return kInf;
+    t0 = FirstInsideSlabBounds(o, d, t0, t1);
+    if (t0 == kInf) return kInf;
     const double speed = cv::norm(d);  // mm per unit t
     const double lip_t = lipschitz_ * speed;  // bound on |dF/dt|
     const double step_scale = 1.0 / lip_t;
     // Sphere-tracing steps of F / L, at least 0.5 mm; a step that is longer than F / L is
-    // certified root-free by the Lipschitz bound or subdivided, so no chord longer than 1e-7 mm
+    // certified root-free by the Lipschitz bound or subdivided, so no chord longer than 1e-5 mm
     // is missed.
     const double min_step = 0.5 / speed;
     double t = t0;
     double f = F(o + t * d);
     bool was_outside = f > 0.0;
+    // A ray that starts on the surface (a shadow ray) leaves it over a first step of 0.01 mm
+    // that is not certified: the Lipschitz bound cannot tell a departure from a touch there.
+    bool on_surface = std::abs(f) < 1e-6;
     for (int iter = 0; iter < 100000 && t < t1; ++iter) {
-      const double step = std::max(std::abs(f) * step_scale, min_step);
+      double step = std::max(std::abs(f) * step_scale, min_step);
+      if (on_surface) step = 0.01 / speed;
       const double tn = std::min(t + step, t1);
       const double fn = F(o + tn * d);
-      if (!was_outside) {  // started inside or on the surface: wait until we are out
+      if (!was_outside || on_surface) {  // started inside or on the surface: get out first
         was_outside = fn > 0.0;
+        on_surface = false;
       } else if (fn <= 0.0) {
         return Refine(o, d, t, f, tn, fn);
       } else if (f + fn < lip_t * (tn - t)) {
         double ta = 0, fa = 0, tb = 0, fb = 0;
-        if (Subdivide(o, d, lip_t, t, f, tn, fn, 1e-7 / speed, &ta, &fa, &tb, &fb)) {
+        if (Subdivide(o, d, lip_t, t, f, tn, fn, 1e-5 / speed, &ta, &fa, &tb, &fb)) {
           return Refine(o, d, ta, fa, tb, fb);
         }
       }
       t = tn;
       f = fn;
+    }
+    return kInf;
+  }
+
+  // Earliest t in [t0, t1] at which the ray is inside the cylinder of the slab it is in (the
+  // solid lies inside the union of these), or inf.
+  double FirstInsideSlabBounds(const cv::Vec3d& o, const cv::Vec3d& d, double t0, double t1) const {
+    const double y_lo = kTop - 1.0, slab_h = (kBottom - kTop + 2.0) / kSlabs;
+    auto slab_of = [&](double y) { return std::clamp(static_cast<int>(std::floor((y - y_lo) / slab_h)), 0, kSlabs - 1); };
+    const int k0 = slab_of(o[1] + t0 * d[1]), k1 = slab_of(o[1] + t1 * d[1]);
+    const int dk = k1 >= k0 ? 1 : -1;
+    const double ox = o[0], oz = o[2] - kAxisZ;
+    const double a = d[0] * d[0] + d[2] * d[2];
+    const double b = ox * d[0] + oz * d[2], c0 = ox * ox + oz * oz;
+    for (int k = k0;; k += dk) {
+      double ta = t0, tb = t1;
+      if (d[1] != 0.0) {
+        double ya = (y_lo + k * slab_h - o[1]) / d[1], yb = (y_lo + (k + 1) * slab_h - o[1]) / d[1];
+        if (ya > yb) std::swap(ya, yb);
+        ta = std::max(ta, ya);
+        tb = std::min(tb, yb);
+      }
+      if (ta <= tb) {
+        const double R = slab_radius_[k];
+        if (a > 0.0) {
+          const double disc = b * b - a * (c0 - R * R);
+          if (disc >= 0.0) {
+            const double sq = std::sqrt(disc);
+            const double ca = (-b - sq) / a, cb = (-b + sq) / a;
+            if (std::max(ta, ca) <= std::min(tb, cb)) return std::max(ta, ca);
+          }
+        } else if (c0 <= R * R) {
+          return ta;
+        }
+      }
+      if (k == k1) break;
     }
     return kInf;
   }
@@ -415,7 +499,9 @@ class PotScene : public Scene {
     return tb;  // the end inside the solid (or on it): |t - root| <= 1e-9 mm
   }
 
+  static constexpr int kSlabs = 48;
   double r_max_ = 0.0, lipschitz_ = 1.0;
+  double slab_radius_[kSlabs] = {};
 };
 
 }  // namespace
