@@ -73,31 +73,20 @@ int RunCapture(int argc, char** argv) {
   options.Check();
   CheckOutputPathWritable(options.output_dir / "x", "--output-dir");
 
-  const std::string backend = args.Get("camera");
-  std::shared_ptr<hw::SimulatedRasterDevice> sim_device;
-  if (args.Get("controller") == "sim") sim_device = std::make_shared<hw::SimulatedRasterDevice>();
-
-  std::unique_ptr<hw::Camera> camera;
-  if (backend == "sim") {
-    hw::SimCameraOptions sim;
-    sim.faults = hw::ParseSimCameraFault(args.Get("sim-fault"));
-    if (sim_device) sim.flash = [sim_device](double ms) { return sim_device->FireFlash(ms); };
-    hw::SimFrameSource frames;
-    if (args.Has("replay")) {
-      frames = hw::MakeReplaySource(args.Get("replay"));
-    } else {
-      const Rig rig = options.rig_path ? ReadRigFile(*options.rig_path) : MakePrototypeRig();
-      frames = hw::MakeRasterSceneSource(args.Get("scene"), rig, args.Get("imaging"));
-    }
-    camera = hw::OpenSimulatedCamera(std::move(frames), std::move(sim));
-  } else if (backend == "gphoto2" || backend == "webcam") {
-    hw::CameraOpenOptions open;
-    open.model = args.Get("model");
-    open.port = args.Get("port");
-    camera = hw::OpenCamera(backend, open);
-  } else {
-    ThrowUsage("--camera '" + backend + "' is not gphoto2, webcam or sim");
+  hw::CaptureDeviceSpec spec;
+  spec.camera = args.Get("camera");
+  spec.controller = args.Get("controller");
+  spec.model = args.Get("model");
+  spec.port = args.Get("port");
+  spec.scene = args.Get("scene");
+  spec.imaging = args.Get("imaging");
+  spec.replay_dir = args.Get("replay");
+  spec.sim_fault = args.Get("sim-fault");
+  if (spec.camera == "sim" && options.rig_path && spec.replay_dir.empty()) {
+    spec.rig = ReadRigFile(*options.rig_path);
   }
+  hw::CaptureDevices devices = hw::OpenCaptureDevices(spec);
+  hw::Camera* camera = devices.camera.get();
   const std::pair<const char*, const char*> settings[] = {{"shutter", "shutter"},
                                                           {"aperture", "aperture"},
                                                           {"iso", "iso"},
@@ -107,11 +96,8 @@ int RunCapture(int argc, char** argv) {
     if (args.Has(option)) camera->SetSetting(setting, args.Get(option));
   }
 
-  std::unique_ptr<hw::RasterController> controller =
-      hw::OpenRasterController(args.Get("controller"), sim_device);
-
   CliProgress progress;
-  hw::CaptureController capture(*camera, *controller, options);
+  hw::CaptureController capture(*camera, *devices.controller, options);
   const hw::CaptureResult r = capture.Run(&progress);
   progress.Finish();
   std::printf("laser:   %s (lines in %.0f %% of the columns, %.1f per column)\n",

@@ -297,3 +297,37 @@ CaptureResult CaptureController::Run(ProgressSink* progress) {
 }
 
 }  // namespace lasersnap::hw
+
+#include "lasersnap/hw/sim_camera.h"
+
+namespace lasersnap::hw {
+
+CaptureDevices OpenCaptureDevices(const CaptureDeviceSpec& spec) {
+  CaptureDevices devices;
+  if (spec.controller == "sim") devices.sim_device = std::make_shared<SimulatedRasterDevice>();
+  if (spec.camera == "sim") {
+    SimCameraOptions sim;
+    sim.faults = ParseSimCameraFault(spec.sim_fault);
+    if (devices.sim_device) {
+      auto device = devices.sim_device;
+      sim.flash = [device](double ms) { return device->FireFlash(ms); };
+    }
+    SimFrameSource frames =
+        !spec.replay_dir.empty()
+            ? MakeReplaySource(spec.replay_dir)
+            : MakeRasterSceneSource(spec.scene, spec.rig ? *spec.rig : MakePrototypeRig(),
+                                    spec.imaging);
+    devices.camera = OpenSimulatedCamera(std::move(frames), std::move(sim));
+  } else if (spec.camera == "gphoto2" || spec.camera == "webcam") {
+    CameraOpenOptions open;
+    open.model = spec.model;
+    open.port = spec.port;
+    devices.camera = OpenCamera(spec.camera, open);
+  } else {
+    ThrowUsage("camera '" + spec.camera + "' is not gphoto2, webcam or sim");
+  }
+  devices.controller = OpenRasterController(spec.controller, devices.sim_device);
+  return devices;
+}
+
+}  // namespace lasersnap::hw

@@ -85,3 +85,31 @@ class CaptureController {
 std::string NextPairName(const std::filesystem::path& dir, const std::string& prefix);
 
 }  // namespace lasersnap::hw
+
+namespace lasersnap::hw {
+
+// Camera + raster controller chosen by name, as the CLI's `capture` and the GUI's capture panel
+// pick them. camera: "gphoto2" | "webcam" | "sim"; controller: a serial port path or "sim".
+// With camera "sim" and controller "sim" the simulated camera's flash is wired to the simulated
+// controller, so the whole sequence runs in simulated time.
+struct CaptureDeviceSpec {
+  std::string camera = "sim";
+  std::string controller = "sim";
+  std::string model, port;            // gphoto2 / webcam selection
+  std::string scene = "head";         // sim: scene to render
+  std::string imaging = "clean";      // sim: imaging preset
+  std::string replay_dir;             // sim: replay these pairs instead of rendering
+  std::optional<Rig> rig;             // sim: render with this rig (default: the prototype rig)
+  std::string sim_fault = "none";     // sim: ParseSimCameraFault
+};
+
+struct CaptureDevices {
+  std::unique_ptr<Camera> camera;
+  std::unique_ptr<RasterController> controller;
+  std::shared_ptr<SimulatedRasterDevice> sim_device;  // set with controller "sim"
+};
+
+// Throws HardwareError (no camera, busy, no controller) or Error(kUsage) for unknown names.
+CaptureDevices OpenCaptureDevices(const CaptureDeviceSpec& spec);
+
+}  // namespace lasersnap::hw
