@@ -214,3 +214,30 @@ TEST(Reconstruction, ReportHasEveryStage) {
 
 }  // namespace
 }  // namespace lasersnap
+
+namespace lasersnap {
+namespace {
+
+TEST(Reconstruction, FacesAreCounterClockwiseSeenFromTheCamera) {
+  const auto scene = sim::MakeScene("sphere");
+  sim::ImagingOptions imaging = sim::CleanImaging();
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+  const Mesh mesh = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{}).mesh;
+  ASSERT_GT(mesh.NumFaces(), 1000u);
+  std::vector<cv::Point3d> pts(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
+  const auto px = ProjectToPixels(pts, shot.rig.camera);
+  for (const cv::Vec3i& f : mesh.faces) {
+    const cv::Vec3f a = mesh.vertices_mm[f[0]], b = mesh.vertices_mm[f[1]], c = mesh.vertices_mm[f[2]];
+    // The normal points back toward the optical centre...
+    ASSERT_LT((b - a).cross(c - a).dot(a + b + c), 0.0f);
+    // ...which in the image (v down) is a clockwise turn of the projected vertices on screen
+    // coordinates with y up, i.e. a negative signed area with v down flipped: check the sign.
+    const cv::Point2d p0 = px[f[0]], p1 = px[f[1]], p2 = px[f[2]];
+    const double area_v_down = (p1.x - p0.x) * (p2.y - p0.y) - (p2.x - p0.x) * (p1.y - p0.y);
+    ASSERT_LE(area_v_down, 1e-9);  // counter-clockwise with y up == clockwise with v down
+  }
+}
+
+}  // namespace
+}  // namespace lasersnap
