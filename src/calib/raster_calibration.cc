@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
@@ -111,6 +112,8 @@ void WallLineOptions::Check() const {
   if (!(max_line_residual_px > 0.0)) ThrowUsage("wall lines: max_line_residual_px must be positive");
   if (!(gap_factor > 1.0)) ThrowUsage("wall lines: gap_factor must be above 1");
   if (min_lines < 1) ThrowUsage("wall lines: min_lines must be at least 1");
+  if (threshold && !(*threshold > 0.0 && *threshold < 255.0)) ThrowUsage("wall lines: threshold must be in (0, 255)");
+  if (valley_window_px < 2 || valley_window_px > 50) ThrowUsage("wall lines: valley window must be 2-50 px");
   if (expected_lines && *expected_lines < 1) ThrowUsage("--num-lines must be at least 1");
 }
 
@@ -351,6 +354,42 @@ WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& 
   return out;
 }
 
+LinePeaks FindWallPeaks(const cv::Mat& wall_bgr, const WallLineOptions& options) {
+  options.Check();
+  if (wall_bgr.empty() || wall_bgr.type() != CV_8UC3) ThrowBadInput("wall photo must be an 8-bit colour image");
+  cv::Mat channel, s;
+  cv::extractChannel(wall_bgr, channel, options.extraction.laser_channel);
+  channel.convertTo(channel, CV_32F);
+  const int k = options.extraction.gaussian_kernel_px;
+  cv::GaussianBlur(channel, s, cv::Size(k, k), 0, 0, cv::BORDER_REPLICATE);
+  LinePeaks result;
+  result.image_size = wall_bgr.size();
+  result.threshold_used = options.threshold ? *options.threshold : EstimatePeakThreshold(s);
+  result.columns.assign(static_cast<size_t>(wall_bgr.cols), {});
+  const float threshold = static_cast<float>(result.threshold_used);
+  const int w = options.valley_window_px;
+  for (int u = 0; u < s.cols; ++u) {
+    std::vector<LinePeak>& column = result.columns[static_cast<size_t>(u)];
+    for (int v = 1; v + 1 < s.rows; ++v) {
+      const float peak = s.at<float>(v, u);
+      // >= above and > below: a two-row plateau gives one peak.
+      if (!(peak >= s.at<float>(v - 1, u) && peak > s.at<float>(v + 1, u))) continue;
+      float left = peak, right = peak;
+      for (int r = std::max(0, v - w); r < v; ++r) left = std::min(left, s.at<float>(r, u));
+      for (int r = v + 1; r <= std::min(s.rows - 1, v + w); ++r) right = std::min(right, s.at<float>(r, u));
+      if (peak - std::max(left, right) < threshold) continue;
+      // Log-parabola start value; RefinePeakRows does the precise fit.
+      const double bg = std::min(left, right);
+      const double a = std::max(1e-3, s.at<float>(v - 1, u) - bg), b = std::max(1e-3, peak - bg),
+                   c = std::max(1e-3, s.at<float>(v + 1, u) - bg);
+      const double denom = std::log(a) - 2.0 * std::log(b) + std::log(c);
+      const double delta = denom < -1e-9 ? std::clamp(0.5 * (std::log(a) - std::log(c)) / denom, -0.5, 0.5) : 0.0;
+      column.push_back(LinePeak{u, static_cast<float>(v + delta), peak, 0.f});
+    }
+  }
+  return result;
+}
+
 int RefinePeakRows(const cv::Mat& wall_bgr, int channel, LinePeaks& peaks, bool use_luma) {
   CV_Assert(wall_bgr.type() == CV_8UC3 && channel >= 0 && channel < 3);
   const int rows = wall_bgr.rows;
@@ -444,7 +483,8 @@ WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
                         const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
-  LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  LinePeaks peaks =
+      options.use_core_peak_finder ? ExtractLinePeaks(wall_bgr, options.extraction) : FindWallPeaks(wall_bgr, options);
   if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
   if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
   return FitWallLinesFromPeaks(peaks, camera, true, 0.0, options, what);
@@ -454,7 +494,8 @@ WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(), what);
-  LinePeaks peaks = ExtractLinePeaks(wall_bgr, options.extraction);
+  LinePeaks peaks =
+      options.use_core_peak_finder ? ExtractLinePeaks(wall_bgr, options.extraction) : FindWallPeaks(wall_bgr, options);
   if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
   if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
   CameraIntrinsics identity;

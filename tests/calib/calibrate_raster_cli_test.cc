@@ -83,9 +83,10 @@ class CalibrateRasterCli : public ::testing::Test {
 TEST_F(CalibrateRasterCli, OneWallWithCameraFile) {
   const Rig truth = TrueRig();
   const sim::WallPhoto photo = RenderWall(truth, 450.0, 3);
-  ASSERT_TRUE(cv::imwrite((dir_ / "wall.png").string(), photo.shot.laser_bgr));
+  // Saved as a camera would: JPEG (on top of the renderer's own JPEG round trip).
+  ASSERT_TRUE(cv::imwrite((dir_ / "wall.jpg").string(), photo.shot.laser_bgr, {cv::IMWRITE_JPEG_QUALITY, 92}));
   const fs::path out = dir_ / "rig.yml";
-  const auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.png") + " --camera " +
+  const auto r = RunLasersnap("calibrate-raster --image " + Q(dir_ / "wall.jpg") + " --camera " +
                               Q(dir_ / "camera.yml") + " --wall-distance-mm 450 --baseline-mm 105 --num-lines 60 --output " +
                               Q(out));
   ASSERT_EQ(r.exit_code, 0) << r.err;

@@ -31,13 +31,16 @@
 namespace lasersnap::calib {
 
 struct WallLineOptions {
-  // Peak finder of core (paper 4.1). On a wall the lines are dense (about 5.6 px apart on the
-  // prototype) and speckled, so the width test is relaxed: neighbours raise the valleys.
-  LineExtractionOptions extraction = [] {
-    LineExtractionOptions o;
-    o.max_line_width_px = 14.0;
-    return o;
-  }();
+  // Laser channel and smoothing kernel (of core's LineExtractionOptions; the rest of it is used
+  // only with use_core_peak_finder).
+  LineExtractionOptions extraction;
+  // false: the wall peak finder below (FindWallPeaks); true: core's ExtractLinePeaks, whose
+  // width and blob tests are tuned for objects and drop peaks between dense, speckled wall lines.
+  bool use_core_peak_finder = false;
+  // FindWallPeaks: a peak must rise this much (grey levels, unset = core's
+  // EstimatePeakThreshold) above the lower valley within valley_window_px rows on each side.
+  std::optional<double> threshold;
+  int valley_window_px = 4;
   // Re-measure every peak by a least-squares Gaussian + constant fit to the raw laser channel
   // (+-2 rows): the core's log-parabola subtracts the valley between dense lines as background,
   // which biases it by up to 0.07 px depending on the sub-pixel phase, and on a wall every
@@ -106,6 +109,12 @@ WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
 WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options = {},
                                 const std::string& what = "wall photo");
+
+// Peaks of a wall photo: in every column, vertical maxima of the smoothed laser channel that
+// rise above the valleys on both sides (within valley_window_px rows) by the threshold. Unlike
+// core's ExtractLinePeaks there is no width test: on a wall neighbouring lines raise the
+// valleys, and nothing else is bright. LinePeak::width_px is left 0.
+LinePeaks FindWallPeaks(const cv::Mat& wall_bgr, const WallLineOptions& options);
 
 // The refinement of WallLineOptions::refine_peaks: replaces each peak's v by the centre of a
 // Gaussian + constant fitted to rows v-2..v+2 of `channel` (or the luma) of wall_bgr; peaks
