@@ -4,6 +4,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-debian.sh
+# ccache keys on relative paths, so a fresh clone reuses earlier compilations.
+export CCACHE_BASEDIR="$PWD"
 cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DLASERSNAP_BUILD_TESTS=OFF \
       -DLASERSNAP_BUILD_BENCHMARKS=OFF
 cmake --build build/release -j "$(nproc)"

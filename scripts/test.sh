@@ -6,6 +6,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-debian.sh
+# ccache keys on relative paths, so a fresh clone reuses earlier compilations.
+export CCACHE_BASEDIR="$PWD"
 jobs="$(nproc)"
 export CTEST_OUTPUT_ON_FAILURE=1
 
