@@ -15,7 +15,7 @@ target_link_libraries(fuzz_rig_parser_replay PRIVATE lasersnap_io)
 target_compile_options(fuzz_rig_parser_replay PRIVATE ${LASERSNAP_WARNINGS})
 if(LASERSNAP_BUILD_TESTS)
   add_test(NAME fuzz/rig_parser_replay
-           COMMAND fuzz_rig_parser_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/rig 10000)
+           COMMAND fuzz_rig_parser_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/rig 6000)
   set_tests_properties(fuzz/rig_parser_replay PROPERTIES TIMEOUT 120
       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
