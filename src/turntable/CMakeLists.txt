@@ -7,6 +7,9 @@ lasersnap_library(turntable
     surface.cc
     surface_cgal.cc
     scan.cc
+    fabscan.cc
+    agreement.cc
+    calibration.cc
   DEPS lasersnap_core lasersnap_io opencv_core opencv_imgproc opencv_calib3d Eigen3::Eigen
   PRIVATE_DEPS CGAL::CGAL)
 target_compile_definitions(lasersnap_turntable PRIVATE CGAL_EIGEN3_ENABLED)

@@ -207,6 +207,7 @@ std::vector<ScanPoint> TriangulateCentres(const std::vector<RowCentre>& centres,
     p.camera_in_object_mm = cv::Vec3f(camera_in_object);
     p.pixel = cv::Vec2f(centres[i].u, static_cast<float>(centres[i].v));
     p.frame = static_cast<int>(std::lround(frame_index));
+    p.position = frame_index;
     p.laser = laser_index;
     if (has_color) {
       const int u = std::clamp(static_cast<int>(std::lround(centres[i].u)), 0, color_bgr.cols - 1);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <sstream>
@@ -71,7 +72,14 @@ ScanResult Scan(size_t num_frames, const GetFrame& get_frame, const Rig& rig, co
   ScanResult result;
   auto t0 = std::chrono::steady_clock::now();
   std::vector<size_t> used;
-  for (size_t i = 0; i < num_frames; i += options.frame_stride) used.push_back(i);
+  if (!options.frame_positions.empty() && options.frame_positions.size() != num_frames) {
+    ThrowUsage("frame positions list has " + std::to_string(options.frame_positions.size()) +
+               " entries for " + std::to_string(num_frames) + " frames");
+  }
+  for (size_t i = 0; i < num_frames; i += options.frame_stride) {
+    if (!options.frame_positions.empty() && !std::isfinite(options.frame_positions[i])) continue;
+    used.push_back(i);
+  }
   std::vector<std::vector<ScanPoint>> per_frame(used.size());
   std::atomic<int> done{0};
   std::mutex error_mutex;
@@ -91,7 +99,8 @@ ScanResult Scan(size_t num_frames, const GetFrame& get_frame, const Rig& rig, co
           FrameOptions fo = options.frame;
           fo.line.u_begin = view.u_begin;
           fo.line.u_end = view.u_end;
-          auto pts = ProcessFrame(laser, color, rig, view.laser_index, static_cast<double>(i), fo);
+          const double position = options.frame_positions.empty() ? static_cast<double>(i) : options.frame_positions[i];
+          auto pts = ProcessFrame(laser, color, rig, view.laser_index, position, fo);
           per_frame[j].insert(per_frame[j].end(), pts.begin(), pts.end());
         }
         const int n = ++done;

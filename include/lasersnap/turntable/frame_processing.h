@@ -96,7 +96,8 @@ struct ScanPoint {
   cv::Vec3f camera_in_object_mm;  // optical centre of its frame, object frame (for normals)
   cv::Vec3b color_rgb{200, 200, 200};
   cv::Vec2f pixel;                // distorted (u, v) in the rotated frame
-  int frame = 0;
+  int frame = 0;            // rounded table position
+  double position = 0.0;    // table position in steps: angle = position * step_deg
   int laser = 0;
 };
 

@@ -38,6 +38,10 @@ struct ScanOptions {
   int frame_stride = 1;      // use every n-th frame (frame index k stays the file's position)
   bool allow_rescale = false;
   bool points_only = false;  // stop after merging (no surface)
+  // Table position of each frame in steps (frame i was taken at frame_positions[i] * step_deg),
+  // for scanners whose table stalled or whose camera delivered stale frames; NaN = skip the
+  // frame. Empty: frame i at position i.
+  std::vector<double> frame_positions;
   void Check() const;
 };
 
