@@ -13,9 +13,38 @@
 #include "lasersnap/hw/camera.h"
 #include "lasersnap/hw/hw_error.h"
 
+#if defined(__SANITIZE_ADDRESS__)
+#define LASERSNAP_LSAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LASERSNAP_LSAN 1
+#endif
+#endif
+#ifdef LASERSNAP_LSAN
+#include <sanitizer/lsan_interface.h>
+#endif
+
 namespace lasersnap::hw {
 
 namespace {
+
+// libgphoto2 2.5.30 leaks a few thousand small blocks in its USB port library on every
+// autodetect and port-list load (seen under LeakSanitizer with no camera attached). They are
+// not ours: hide them from LSan in sanitizer builds so our own leaks stay visible.
+struct LibraryLeakScope {
+  LibraryLeakScope() {
+#ifdef LASERSNAP_LSAN
+    __lsan_disable();
+#endif
+  }
+  ~LibraryLeakScope() {
+#ifdef LASERSNAP_LSAN
+    __lsan_enable();
+#endif
+  }
+  LibraryLeakScope(const LibraryLeakScope&) = delete;
+  LibraryLeakScope& operator=(const LibraryLeakScope&) = delete;
+};
 
 // Setting name -> the widget names cameras use for it (Canon, Nikon, Sony, PTP generic).
 const std::map<std::string, std::vector<std::string>>& WidgetNames() {
@@ -114,6 +143,7 @@ class Gphoto2Session {
 };
 
 std::vector<CameraInfo> Autodetect(Gphoto2Session& session) {
+  [[maybe_unused]] const LibraryLeakScope library_leaks;
   CameraList* list = nullptr;
   session.Check(gp_list_new(&list), "gphoto2: creating a list");
   const int count = gp_camera_autodetect(list, session.context());
@@ -133,6 +163,7 @@ std::vector<CameraInfo> Autodetect(Gphoto2Session& session) {
 class Gphoto2Camera : public Camera {
  public:
   explicit Gphoto2Camera(const CameraInfo& info) : info_(info) {
+    [[maybe_unused]] const LibraryLeakScope library_leaks;
     session_.Check(gp_camera_new(&camera_), "gphoto2: creating a camera");
     try {
       CameraAbilitiesList* abilities_list = nullptr;

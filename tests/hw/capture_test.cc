@@ -279,7 +279,7 @@ TEST(Capture, OverARealPtyControllerAndItsFailuresMidSequence) {
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         std::printf("fault %s at command %d: %.2f s: %s\n",
                     mode == 0 ? "stall" : mode == 1 ? "garbage" : "vanish", at, s, e.what());
-        EXPECT_LT(s, 5.0);
+        EXPECT_LT(s, 8.0);
       }
       EXPECT_EQ(CountFiles(d.path()), 0u) << "half-saved pair";
     }

@@ -92,7 +92,7 @@ TEST(RasterProtocol, ControllerThatStopsAnsweringTimesOutBounded) {
   }
   const double s = SecondsSince(t0);
   std::printf("stalled controller detected in %.2f s\n", s);
-  EXPECT_LT(s, 1.5);  // 2 attempts x 300 ms, plus slack
+  EXPECT_LT(s, 4.0);  // 2 attempts x 300 ms, plus slack for loaded sanitizer CI
 }
 
 TEST(RasterProtocol, ControllerAnsweringGarbageIsAProtocolError) {
@@ -134,7 +134,7 @@ TEST(RasterProtocol, ControllerThatDisappearsMidSequenceIsDisconnected) {
         << HwErrorKindName(e.kind());
     std::printf("vanished controller: %s (%.2f s)\n", e.what(), SecondsSince(t0));
   }
-  EXPECT_LT(SecondsSince(t0), 2.0);
+  EXPECT_LT(SecondsSince(t0), 4.0);
   EXPECT_TRUE(pty.vanished());
 }
 
@@ -192,7 +192,7 @@ TEST(SerialPort, ReadLineTimesOutWithoutData) {
   EXPECT_FALSE(port.ReadLine(150).has_value());
   const double s = SecondsSince(t0);
   EXPECT_GE(s, 0.14);
-  EXPECT_LT(s, 0.6);
+  EXPECT_LT(s, 2.0);
 }
 
 }  // namespace

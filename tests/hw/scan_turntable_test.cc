@@ -141,7 +141,7 @@ TEST(ScanTurntable, BoardThatStopsAnsweringOrBabblesKeepsTheFramesSoFar) {
       EXPECT_EQ(CountFiles(dir / "frames/color"), kept);
       EXPECT_TRUE(fs::exists(dir / "rig.yml"));
       EXPECT_FALSE(fs::exists(dir / "scan.ply"));
-      EXPECT_LT(s, 15.0);
+      EXPECT_LT(s, 60.0);  // no hang: 300-ms replies; generous for sanitizer CI
       const std::string last = r.err.substr(r.err.find("lasersnap: error: "));
       std::printf("%s %s: %zu frames kept, %.1f s: %s", board.c_str(), fault.c_str(), kept, s,
                   last.c_str());

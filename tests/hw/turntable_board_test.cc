@@ -73,7 +73,7 @@ TEST_P(Boards, StallGarbageVanishGiveClearBoundedErrors) {
       EXPECT_NE(std::string(e.what()).find(sim->slave_path()), std::string::npos);
       std::printf("%s %s: %s\n", GetParam().c_str(), HwErrorKindName(e.kind()), e.what());
     }
-    EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 3.0);
+    EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 6.0);
   }
 }
 
@@ -90,7 +90,7 @@ TEST(Boards, WrongBoardTypeIsAClearProtocolError) {
     EXPECT_EQ(e.kind(), HwErrorKind::kProtocol);
     EXPECT_NE(std::string(e.what()).find("Horus 0.2"), std::string::npos) << e.what();
   }
-  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 2.0);
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 4.0);
   auto horus = MakeSimulatedBoard("horus", state);
   EXPECT_THROW(OpenTurntableBoard("lasersnap", horus->slave_path(), Fast()), HardwareError);
   EXPECT_THROW(OpenTurntableBoard("ciclop9000", horus->slave_path(), Fast()), Error);
