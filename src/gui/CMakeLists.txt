@@ -22,8 +22,8 @@ add_library(lasersnap_gui STATIC
 set_target_properties(lasersnap_gui PROPERTIES AUTOMOC ON AUTORCC ON AUTOUIC ON)
 target_include_directories(lasersnap_gui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lasersnap_gui
-  PUBLIC lasersnap_core lasersnap_calib lasersnap_io lasersnap_sim lasersnap_turntable
-         lasersnap_hw Qt5::Widgets Qt5::Concurrent
+  PUBLIC lasersnap_core lasersnap_calib lasersnap_io lasersnap_sim Qt5::Widgets
+         Qt5::Concurrent
   PRIVATE ${VTK_LIBRARIES})
 target_compile_options(lasersnap_gui PRIVATE ${LASERSNAP_WARNINGS})
 vtk_module_autoinit(TARGETS lasersnap_gui MODULES ${VTK_LIBRARIES})

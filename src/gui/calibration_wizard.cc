@@ -241,8 +241,17 @@ IntrinsicsPage::IntrinsicsPage(CalibrationWizard* wizard) : QWizardPage(wizard),
   connect(table_, &QTableWidget::currentCellChanged, this,
           [this](int row, int, int, int) { SelectPhoto(row); });
   auto board_changed = [this]() {
-    // A different board: every photo must be detected again.
+    // A different board: every photo must be detected again (editingFinished also fires on a
+    // mere focus change, so compare with the board the photos were detected with).
+    const calib::BoardSpec now = board();
     if (photos_.empty() || busy_) return;
+    if (now.cols == detected_board_.cols && now.rows == detected_board_.rows) {
+      if (now.square_mm != detected_board_.square_mm) {
+        detected_board_ = now;
+        Recalibrate();
+      }
+      return;
+    }
     QStringList paths;
     for (const Photo& p : photos_) paths << p.path;
     photos_.clear();
@@ -252,7 +261,7 @@ IntrinsicsPage::IntrinsicsPage(CalibrationWizard* wizard) : QWizardPage(wizard),
   };
   connect(cols_, &QSpinBox::editingFinished, this, board_changed);
   connect(rows_, &QSpinBox::editingFinished, this, board_changed);
-  connect(square_, &QDoubleSpinBox::editingFinished, this, [this]() { Recalibrate(); });
+  connect(square_, &QDoubleSpinBox::editingFinished, this, board_changed);
 
   connect(&detect_watcher_, &QFutureWatcher<std::vector<Photo>>::finished, this, [this]() {
     for (Photo& p : detect_watcher_.result()) photos_.push_back(std::move(p));
@@ -308,6 +317,7 @@ void IntrinsicsPage::AddPhotos(const QStringList& paths) {
   if (busy_ || paths.isEmpty()) return;
   SetBusy(true);
   const calib::BoardSpec spec = board();
+  detected_board_ = spec;
   QStringList existing;
   for (const Photo& p : photos_) existing << p.path;
   detect_watcher_.setFuture(QtConcurrent::run([paths, spec, existing]() {

@@ -106,6 +106,7 @@ class IntrinsicsPage : public QWizardPage {
   QPushButton* add_ = nullptr;
   QPushButton* remove_ = nullptr;
   std::vector<Photo> photos_;
+  calib::BoardSpec detected_board_;  // the board the photos were detected with
   std::optional<calib::CameraCalibration> calibration_;
   QFutureWatcher<std::vector<Photo>> detect_watcher_;
   QFutureWatcher<std::optional<calib::CameraCalibration>> calib_watcher_;

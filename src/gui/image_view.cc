@@ -5,6 +5,7 @@
 #include <QGraphicsScene>
 #include <QGraphicsSimpleTextItem>
 #include <QMouseEvent>
+#include <QPainter>
 #include <QPainterPath>
 #include <QPen>
 #include <QScrollBar>
@@ -12,6 +13,8 @@
 
 #include <cmath>
 #include <map>
+
+#include <opencv2/imgproc.hpp>
 
 namespace lasersnap::gui {
 namespace {
@@ -106,6 +109,8 @@ void ImageView::ClearLayer(Overlay overlay) {
 void ImageView::AddToLayer(Overlay overlay, QGraphicsItem* item, int elements) {
   const int i = static_cast<int>(overlay);
   item->setZValue(10 + i);
+  // Repaints (hover, scrolling) reuse a pixmap of the item until the zoom changes.
+  item->setCacheMode(QGraphicsItem::DeviceCoordinateCache);
   item->setVisible(visible_[i]);
   scene()->addItem(item);
   layers_[i].push_back(item);
@@ -120,33 +125,48 @@ void ImageView::ClearOverlays() {
 
 void ImageView::SetPeaks(const LinePeaks& peaks) {
   ClearLayer(Overlay::kPeaks);
-  // Each peak is a short tick across the line at its sub-pixel row.
-  QPainterPath path;
+  if (peaks.image_size.empty()) return;
+  // Tens of thousands of peaks: rasterised once into an image at 4x the photo's resolution
+  // (a path of that many pieces would take a second to stroke on every repaint). Each peak is a
+  // short tick across the line at its sub-pixel row.
+  constexpr int kScale = 4;
+  QImage layer(peaks.image_size.width * kScale, peaks.image_size.height * kScale,
+               QImage::Format_ARGB32_Premultiplied);
+  layer.fill(Qt::transparent);
+  const QRgb color = OverlayColor(Overlay::kPeaks).rgb();
   int n = 0;
   for (const auto& column : peaks.columns) {
     for (const LinePeak& p : column) {
-      const QPointF c = ScenePoint(p.u, p.v);
-      path.moveTo(c - QPointF(0.0, 0.45));
-      path.lineTo(c + QPointF(0.0, 0.45));
+      const int x0 = p.u * kScale + 1;
+      const int yc = static_cast<int>(std::lround((p.v + 0.5) * kScale));
+      for (int y = yc - 1; y <= yc + 1; ++y) {
+        if (y < 0 || y >= layer.height()) continue;
+        QRgb* row = reinterpret_cast<QRgb*>(layer.scanLine(y));
+        for (int x = x0; x < x0 + kScale - 2 && x < layer.width(); ++x) row[x] = color;
+      }
       ++n;
     }
   }
-  auto* item = new QGraphicsPathItem(path);
-  QPen pen(OverlayColor(Overlay::kPeaks), 0.8);  // scene units: a tick per column
-  item->setPen(pen);
+  auto* item = new QGraphicsPixmapItem(QPixmap::fromImage(layer));
+  item->setScale(1.0 / kScale);
+  item->setTransformationMode(Qt::FastTransformation);
   AddToLayer(Overlay::kPeaks, item, n);
 }
 
 void ImageView::SetSegments(const std::vector<Segment>& segments) {
   ClearLayer(Overlay::kSegments);
   std::map<int, QPainterPath> by_line;  // one path (one colour) per line id
+  std::vector<cv::Point2f> polyline, simplified;
   for (const Segment& s : segments) {
     if (s.peaks.empty()) continue;
+    // Drawing only: drop vertices within 0.1 px of the polyline (lines are smooth; a path with
+    // a vertex per column is slow to stroke).
+    polyline.clear();
+    for (const LinePeak& p : s.peaks) polyline.emplace_back(p.u + 0.5f, p.v + 0.5f);
+    cv::approxPolyDP(polyline, simplified, 0.1, false);
     QPainterPath& path = by_line[s.line_id];
-    path.moveTo(ScenePoint(s.peaks.front().u, s.peaks.front().v));
-    for (size_t i = 1; i < s.peaks.size(); ++i) {
-      path.lineTo(ScenePoint(s.peaks[i].u, s.peaks[i].v));
-    }
+    path.moveTo(simplified.front().x, simplified.front().y);
+    for (size_t i = 1; i < simplified.size(); ++i) path.lineTo(simplified[i].x, simplified[i].y);
   }
   for (auto& [line_id, path] : by_line) {
     auto* item = new QGraphicsPathItem(path);
@@ -171,31 +191,53 @@ void ImageView::SetReferenceColumn(int u) {
   AddToLayer(Overlay::kReferenceColumn, item, 1);
 }
 
-void ImageView::SetFilledSamples(const std::vector<Sample3D>& samples) {
-  ClearLayer(Overlay::kFilled);
-  QPainterPath path;
+namespace {
+
+// Thousands of markers: drawn once into a transparent image at 4x the photo's resolution
+// (stroking them as one path on every repaint takes about half a second).
+constexpr int kLayerScale = 4;
+
+QGraphicsPixmapItem* MarkerLayer(const QSize& image_size, const std::vector<Sample3D>& samples,
+                                 const QColor& color, bool cross) {
+  QImage layer(image_size * kLayerScale, QImage::Format_ARGB32_Premultiplied);
+  layer.fill(Qt::transparent);
+  QPainter p(&layer);
+  p.setRenderHint(QPainter::Antialiasing);
+  p.scale(kLayerScale, kLayerScale);
+  QPen pen(color, cross ? 0.45 : 0.35);
+  p.setPen(pen);
+  p.setBrush(Qt::NoBrush);
   for (const Sample3D& s : samples) {
     const QPointF c = ScenePoint(s.pixel[0], s.pixel[1]);
-    path.addEllipse(c, 1.2, 1.2);
+    if (cross) {
+      p.drawLine(c + QPointF(-1.6, -1.6), c + QPointF(1.6, 1.6));
+      p.drawLine(c + QPointF(-1.6, 1.6), c + QPointF(1.6, -1.6));
+    } else {
+      p.drawEllipse(c, 0.9, 0.9);
+    }
   }
-  auto* item = new QGraphicsPathItem(path);
-  item->setPen(CosmeticPen(OverlayColor(Overlay::kFilled), 1.2));
-  AddToLayer(Overlay::kFilled, item, static_cast<int>(samples.size()));
+  p.end();
+  auto* item = new QGraphicsPixmapItem(QPixmap::fromImage(layer));
+  item->setScale(1.0 / kLayerScale);
+  item->setTransformationMode(Qt::SmoothTransformation);
+  return item;
+}
+
+}  // namespace
+
+void ImageView::SetFilledSamples(const std::vector<Sample3D>& samples) {
+  ClearLayer(Overlay::kFilled);
+  if (image_size_.isEmpty()) return;
+  AddToLayer(Overlay::kFilled, MarkerLayer(image_size_, samples, OverlayColor(Overlay::kFilled), false),
+             static_cast<int>(samples.size()));
 }
 
 void ImageView::SetRemovedOutliers(const std::vector<Sample3D>& samples) {
   ClearLayer(Overlay::kOutliers);
-  QPainterPath path;
-  for (const Sample3D& s : samples) {
-    const QPointF c = ScenePoint(s.pixel[0], s.pixel[1]);
-    path.moveTo(c + QPointF(-2.0, -2.0));
-    path.lineTo(c + QPointF(2.0, 2.0));
-    path.moveTo(c + QPointF(-2.0, 2.0));
-    path.lineTo(c + QPointF(2.0, -2.0));
-  }
-  auto* item = new QGraphicsPathItem(path);
-  item->setPen(CosmeticPen(OverlayColor(Overlay::kOutliers), 1.6));
-  AddToLayer(Overlay::kOutliers, item, static_cast<int>(samples.size()));
+  if (image_size_.isEmpty()) return;
+  AddToLayer(Overlay::kOutliers,
+             MarkerLayer(image_size_, samples, OverlayColor(Overlay::kOutliers), true),
+             static_cast<int>(samples.size()));
 }
 
 void ImageView::SetMarks(const std::vector<QPointF>& pixels, const QColor& color,

@@ -26,6 +26,7 @@
 #include <QUrl>
 #include <QVBoxLayout>
 
+#include <algorithm>
 #include <exception>
 
 #include "calibration_wizard.h"
@@ -300,9 +301,11 @@ void MainWindow::BuildDocks() {
   scroll->setWidget(parameters_);
   scroll->setWidgetResizable(true);
   scroll->setFrameShape(QFrame::NoFrame);
-  scroll->setMinimumWidth(parameters_->sizeHint().width() + 24);
-  AddPanelDock(tr("Parameters"), scroll, Qt::RightDockWidgetArea, true)
-      ->setObjectName(QStringLiteral("parametersDock"));
+  scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  scroll->setMinimumWidth(std::max(330, parameters_->minimumSizeHint().width() + 24));
+  QDockWidget* dock = AddPanelDock(tr("Parameters"), scroll, Qt::RightDockWidgetArea, true);
+  dock->setObjectName(QStringLiteral("parametersDock"));
+  resizeDocks({dock}, {340}, Qt::Horizontal);
   connect(parameters_, &ParametersPanel::parametersChanged, this, &MainWindow::OnParametersChanged);
   connect(parameters_, &ParametersPanel::reconstructRequested, this, &MainWindow::StartReconstruction);
 }
@@ -529,14 +532,14 @@ bool MainWindow::OpenFolder(const QString& folder) {
                   .arg(QDir::toNativeSeparators(folder)));
     return false;
   }
-  if (!rig.isEmpty() && !OpenRig(rig)) return false;
+  if (!rig.isEmpty() && !OpenRig(rig, /*reload_photos=*/false)) return false;
   return OpenPair(laser, texture);
 }
 
-bool MainWindow::OpenRig(const QString& rig_path) {
+bool MainWindow::OpenRig(const QString& rig_path, bool reload_photos) {
   try {
     Rig rig = ReadRigFile(QStringToPath(rig_path));
-    SetRig(rig, rig_path);
+    SetRig(rig, rig_path, reload_photos);
   } catch (const std::exception& e) {
     ShowError(tr("Cannot use the rig file"), QString::fromStdString(e.what()));
     return false;
@@ -544,7 +547,7 @@ bool MainWindow::OpenRig(const QString& rig_path) {
   return true;
 }
 
-void MainWindow::SetRig(const Rig& rig, const QString& rig_path) {
+void MainWindow::SetRig(const Rig& rig, const QString& rig_path, bool reload_photos) {
   rig_ = rig;
   rig_path_ = rig_path;
   settings_.set_rig_path(rig_path);
@@ -552,7 +555,7 @@ void MainWindow::SetRig(const Rig& rig, const QString& rig_path) {
   UpdateRigLabel();
   emit rigChanged();
   // The photos were checked against the old rig: reload them against the new one.
-  if (!laser_path_.isEmpty()) {
+  if (reload_photos && !laser_path_.isEmpty()) {
     OpenPair(laser_path_, texture_path_);
   }
 }
@@ -795,7 +798,8 @@ void MainWindow::UpdateSummary() {
          "<tr><td>3D samples</td><td align=right>%7</td></tr>"
          "<tr><td>Outliers removed</td><td align=right>%8</td></tr>"
          "<tr><td>Gap samples filled</td><td align=right>%9</td></tr>"
-         "<tr><td>Mesh</td><td align=right>%10 vertices, <b>%11</b> triangles</td></tr>"
+         "<tr><td>Mesh vertices</td><td align=right>%10</td></tr>"
+         "<tr><td>Mesh triangles</td><td align=right><b>%11</b></td></tr>"
          "</table><p><b>Timings</b> (%12 ms)</p><table cellspacing=1>%13</table>")
           .arg(r.num_lines_found)
           .arg(r.labelling.num_lines_in_rig)
@@ -834,7 +838,13 @@ bool MainWindow::ExportMesh(const QString& path) {
 }
 
 void MainWindow::ShowCalibrationWizard() {
+  if (wizard_) {  // one wizard at a time
+    wizard_->raise();
+    wizard_->activateWindow();
+    return;
+  }
   auto* wizard = new CalibrationWizard(this);
+  wizard_ = wizard;
   wizard->setAttribute(Qt::WA_DeleteOnClose);
   connect(wizard, &CalibrationWizard::rigSaved, this, [this](const QString& path, bool make_current) {
     if (make_current) OpenRig(path);

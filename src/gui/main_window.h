@@ -16,6 +16,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "calibration_wizard.h"
 #include "gui_settings.h"
 #include "image_view.h"
 #include "lasersnap/core/reconstruction.h"
@@ -50,8 +51,10 @@ class MainWindow : public QMainWindow {
   bool OpenPair(const QString& laser_path, const QString& texture_path);
   // A folder holding *laser*.{png,jpg,...} and *texture*.*; its rig.yml becomes the rig.
   bool OpenFolder(const QString& folder);
-  bool OpenRig(const QString& rig_path);
-  void SetRig(const Rig& rig, const QString& rig_path);  // e.g. from the calibration wizard
+  // Makes the rig current; the open photos are checked and reconstructed again with it unless
+  // reload_photos is false (a folder that brings its own photos).
+  bool OpenRig(const QString& rig_path, bool reload_photos = true);
+  void SetRig(const Rig& rig, const QString& rig_path, bool reload_photos = true);
   void StartReconstruction();                             // everything, from the photos
   void RequestRun(JobKind kind);
   void CancelReconstruction();
@@ -64,6 +67,8 @@ class MainWindow : public QMainWindow {
 
   // --- state, for the status bar and tests
   bool IsBusy() const;
+  int last_job_id() const { return job_->last_job_id(); }
+  bool IsWorkerRunning() const { return job_ && job_->IsWorkerRunning(); }
   std::shared_ptr<const ReconstructionResult> result() const { return result_; }
   const Rig& rig() const { return rig_; }
   QString rig_path() const { return rig_path_; }
@@ -72,6 +77,7 @@ class MainWindow : public QMainWindow {
   const cv::Mat& texture_image() const { return texture_bgr_; }
   QString last_error() const { return last_error_; }
   QMessageBox* error_box() const { return error_box_; }
+  CalibrationWizard* calibration_wizard() const { return wizard_; }
   int finished_jobs(JobKind kind) const { return kind == JobKind::kFull ? full_runs_ : label_runs_; }
   std::optional<JobOutcome> last_outcome() const { return last_outcome_; }
 
@@ -141,6 +147,7 @@ class MainWindow : public QMainWindow {
   std::optional<JobOutcome> last_outcome_;
   QString last_error_;
   QPointer<QMessageBox> error_box_;
+  QPointer<CalibrationWizard> wizard_;
   bool closing_ = false;
 
   QTabWidget* tabs_ = nullptr;

@@ -333,6 +333,16 @@ std::optional<cv::Vec3d> MeshViewport::PickAt(const QPoint& pos) const {
   return cv::Vec3d(p[0], p[1], p[2]);
 }
 
+QPointF MeshViewport::WorldToWidget(const cv::Vec3d& point_mm) const {
+  vtkRenderer* renderer = vtk_->renderer;
+  renderer->SetWorldPoint(point_mm[0], point_mm[1], point_mm[2], 1.0);
+  renderer->WorldToDisplay();
+  double display[3];
+  renderer->GetDisplayPoint(display);
+  const double ratio = vtk_widget_->devicePixelRatioF();
+  return QPointF(display[0] / ratio, vtk_widget_->height() - 1 - display[1] / ratio);
+}
+
 QImage MeshViewport::GrabFrame() {
   Render();
   return vtk_widget_->grabFramebuffer();

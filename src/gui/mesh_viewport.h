@@ -6,6 +6,7 @@
 #pragma once
 
 #include <QImage>
+#include <QPointF>
 #include <QWidget>
 
 #include <memory>
@@ -51,6 +52,9 @@ class MeshViewport : public QWidget {
 
   // The 3D point (mm) under the widget position `pos` (logical pixels of this widget), if any.
   std::optional<cv::Vec3d> PickAt(const QPoint& pos) const;
+
+  // Where a 3D point (mm, the mesh's frame) appears in this widget (logical pixels).
+  QPointF WorldToWidget(const cv::Vec3d& point_mm) const;
 
   // Renders now and returns the framebuffer (for screenshots).
   QImage GrabFrame();

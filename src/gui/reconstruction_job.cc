@@ -15,8 +15,10 @@ double MsSince(std::chrono::steady_clock::time_point start) {
       .count();
 }
 
-JobOutcome RunJob(const JobRequest& request, const std::shared_ptr<GuiProgressSink>& sink) {
+JobOutcome RunJob(const JobRequest& request, const std::shared_ptr<GuiProgressSink>& sink,
+                  int job_id) {
   JobOutcome outcome;
+  outcome.job_id = job_id;
   outcome.kind = request.kind;
   const auto start = std::chrono::steady_clock::now();
   try {
@@ -86,7 +88,7 @@ bool ReconstructionJob::Start(JobRequest request) {
   });
   auto sink = sink_;
   watcher_.setFuture(QtConcurrent::run(
-      [request = std::move(request), sink]() { return RunJob(request, sink); }));
+      [request = std::move(request), sink, generation]() { return RunJob(request, sink, generation); }));
   return true;
 }
 

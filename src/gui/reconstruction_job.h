@@ -33,6 +33,7 @@ struct JobRequest {
 };
 
 struct JobOutcome {
+  int job_id = 0;  // ReconstructionJob::last_job_id() of the job this is the outcome of
   JobKind kind = JobKind::kFull;
   std::shared_ptr<const ReconstructionResult> result;  // null unless the job succeeded
   bool cancelled = false;
@@ -52,6 +53,10 @@ class ReconstructionJob : public QObject {
   // Starts a job; returns false (and does nothing) when one is still running.
   bool Start(JobRequest request);
   bool IsRunning() const;
+  int last_job_id() const { return generation_; }  // id of the job started last
+  // True while the worker thread is inside the library (IsRunning stays true until the
+  // finished signal has been delivered).
+  bool IsWorkerRunning() const { return watcher_.isRunning(); }
   void Cancel();
   // Blocks until the worker returned (used when the window closes). The finished signal of a
   // job waited for this way is still delivered if the event loop runs afterwards.

@@ -10,6 +10,10 @@
 #include <cctype>
 #include <vector>
 
+// The icons are compiled into the static lasersnap_gui library; a static library's resource
+// initializer is dropped by the linker unless referenced, so register them explicitly.
+static void InitLasersnapResources() { Q_INIT_RESOURCE(lasersnap); }
+
 namespace lasersnap::gui {
 namespace {
 
@@ -257,6 +261,8 @@ QImage RenderSvg(const QByteArray& svg_text, const QSize& size) {
 }
 
 QIcon SvgIcon(const QString& resource_path) {
+  static const bool resources_ready = (InitLasersnapResources(), true);
+  (void)resources_ready;
   QFile file(resource_path);
   if (!file.open(QIODevice::ReadOnly)) return {};
   const QByteArray text = file.readAll();
