@@ -24,6 +24,8 @@
 #include <queue>
 #include <unordered_map>
 
+#include <Eigen/Sparse>
+
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
 
@@ -233,6 +235,64 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           if (component[nb.other] < 0) queue.push({nb.weight, nb.other, l + nb.step});
         }
       }
+    }
+  }
+
+  // Global robust refinement: the tree commits to single paths, so one bad vote can carry a
+  // whole region off. Minimise sum_e w_e |L_b - L_a - n_e| over real-valued labels by
+  // iteratively reweighted least squares (an L1 fit: consistent majorities win over sparse wrong
+  // votes along every path, not just the tree's), starting from the tree, then round.
+  {
+    const int num_components = static_cast<int>(roots.size());
+    std::vector<std::vector<int>> members(num_components);
+    for (int s = 0; s < num_segments; ++s) members[component[s]].push_back(s);
+    std::vector<int> local(num_segments, -1);
+    for (int comp = 0; comp < num_components; ++comp) {
+      const auto& m = members[comp];
+      if (m.size() < 3) continue;
+      for (size_t i = 0; i < m.size(); ++i) local[m[i]] = static_cast<int>(i);
+      const int n = static_cast<int>(m.size());
+      Eigen::VectorXd x(n);
+      for (int i = 0; i < n; ++i) x[i] = label[m[i]];
+      const int anchor = local[roots[comp]];
+      for (int iter = 0; iter < 12; ++iter) {
+        std::vector<Eigen::Triplet<double>> triplets;
+        Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+        for (int i = 0; i < n; ++i) {
+          for (const Neighbour& nb : graph[m[i]]) {
+            const int j = local[nb.other];
+            if (j < 0 || component[nb.other] != comp || j < i) continue;  // each edge once
+            // L_j - L_i = step.
+            const double residual = x[j] - x[i] - nb.step;
+            const double w = nb.weight / std::max(std::abs(residual), 0.05);
+            triplets.emplace_back(i, i, w);
+            triplets.emplace_back(j, j, w);
+            triplets.emplace_back(i, j, -w);
+            triplets.emplace_back(j, i, -w);
+            rhs[j] += w * nb.step;
+            rhs[i] -= w * nb.step;
+          }
+        }
+        // Pin the root (the system is defined up to a constant) and add a tiny pull toward the
+        // current estimate so isolated nodes stay well posed.
+        triplets.emplace_back(anchor, anchor, 1e6);
+        rhs[anchor] += 1e6 * x[anchor];
+        for (int i = 0; i < n; ++i) {
+          triplets.emplace_back(i, i, 1e-6);
+          rhs[i] += 1e-6 * x[i];
+        }
+        Eigen::SparseMatrix<double> a(n, n);
+        a.setFromTriplets(triplets.begin(), triplets.end());
+        Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(a);
+        if (solver.info() != Eigen::Success) break;
+        const Eigen::VectorXd next = solver.solve(rhs);
+        if (solver.info() != Eigen::Success) break;
+        const double change = (next - x).cwiseAbs().maxCoeff();
+        x = next;
+        if (change < 1e-3) break;
+      }
+      for (int i = 0; i < n; ++i) label[m[i]] = static_cast<int>(std::lround(x[i]));
+      for (int s : m) local[s] = -1;
     }
   }
 
