@@ -70,6 +70,10 @@ int RunCalibrateRaster(int argc, char** argv) {
       .Option("tick-spacing-mm", "S", "ruler path: real distance between those two ticks (mm)")
       .Option("axis-row", "V0", "ruler path: pixel row where the optical axis meets the wall")
       .Option("axis-column", "U0", "ruler path: pixel column of the optical axis (default: image centre)")
+      .Option("image-rotation-cw-deg", "DEG",
+              "ruler path: rotate the photo clockwise first (0, 90, 180, 270); marks refer to the "
+              "rotated photo. With --camera the camera file's rotation is used",
+              false, "0")
       .Epilog("Exit codes: 3 unreadable file or a photo not matching the camera file's size, 4 too few\n"
               "lines or a missing line (a gap in the spacing). No rig file is written on error.");
   if (!args.Parse(argc, argv)) return 0;
@@ -107,6 +111,8 @@ int RunCalibrateRaster(int argc, char** argv) {
     marks.axis_row_px = args.GetDouble("axis-row");
     if (args.Has("axis-column")) marks.axis_column_px = args.GetDouble("axis-column");
     marks.Check();
+  } else if (args.Get("image-rotation-cw-deg") != "0") {
+    ThrowUsage("--image-rotation-cw-deg is for the ruler path; with --camera the camera file's rotation applies");
   } else if (ruler_given) {
     ThrowUsage("--ruler-ticks/--tick-spacing-mm/--axis-row are for the path without --camera; drop them or --camera");
   }
@@ -118,12 +124,19 @@ int RunCalibrateRaster(int argc, char** argv) {
   calib::RasterCalibration cal;
   if (ruler_path) {
     ReportProgress(&progress, 0.1, "find wall lines");
-    const cv::Mat photo = ReadImageBgr(images[0], "--image");
+    const std::string rot = args.Get("image-rotation-cw-deg");
+    if (rot != "0" && rot != "90" && rot != "180" && rot != "270") {
+      ThrowUsage("--image-rotation-cw-deg must be 0, 90, 180 or 270, got '" + rot + "'");
+    }
+    rig.image_rotation_cw_deg = std::stoi(rot);
+    const cv::Mat photo = RotateImageCw(ReadImageBgr(images[0], "--image"), rig.image_rotation_cw_deg);
     const double axis_column = marks.axis_column_px.value_or((photo.cols - 1) * 0.5);
     const calib::WallLines lines =
         calib::FindWallLinesInPixels(photo, axis_column, options, "--image " + images[0]);
     cal = calib::AnglesFromRuler(lines, marks, distances[0], baseline, offset);
+    const int rotation = rig.image_rotation_cw_deg;
     rig.camera = *cal.ruler_camera;
+    rig.image_rotation_cw_deg = rotation;
   } else {
     rig = ReadRigFile(args.Get("camera"));
     std::vector<calib::WallObservation> walls;

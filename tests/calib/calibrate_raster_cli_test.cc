@@ -138,6 +138,19 @@ TEST_F(CalibrateRasterCli, RulerPathWithoutCameraFile) {
               written.camera.fx());
   EXPECT_LT(WorstAngleError(written, truth), 0.005);
   EXPECT_NEAR(written.camera.fx(), truth.camera.fx(), 0.003 * truth.camera.fx());
+
+  // A camera mounted sideways: the photo on disk is rotated; the rig records the rotation.
+  cv::Mat sideways;
+  cv::rotate(photo.shot.laser_bgr, sideways, cv::ROTATE_90_COUNTERCLOCKWISE);
+  ASSERT_TRUE(cv::imwrite((dir_ / "sideways.png").string(), sideways));
+  const auto r2 = RunLasersnap("calibrate-raster --image " + Q(dir_ / "sideways.png") +
+                               " --image-rotation-cw-deg 90 --wall-distance-mm 450 --baseline-mm 105" + marks +
+                               " --output " + Q(out));
+  ASSERT_EQ(r2.exit_code, 0) << r2.err;
+  const Rig rotated = ReadRigFile(out);
+  EXPECT_EQ(rotated.image_rotation_cw_deg, 90);
+  EXPECT_EQ(rotated.camera.image_width, 640);
+  EXPECT_LT(WorstAngleError(rotated, truth), 0.005);
 }
 
 TEST_F(CalibrateRasterCli, ErrorsExitThreeOrFourAndWriteNothing) {
