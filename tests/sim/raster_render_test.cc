@@ -378,14 +378,15 @@ TEST(RasterRender, RejectsBadOptions) {
 }
 
 TEST(RasterRender, TimingAt640x480) {
-  // Not a pass/fail benchmark (the CI machine is shared); prints what the brief asks for.
+  // Prints the render times (the CI machine is shared, so no tight bound); fails only on a
+  // pathological slowdown, e.g. a root finder that stops converging.
   const Rig rig = MakePrototypeRig();
-  for (const char* name : {"head", "sphere"}) {
+  for (const char* name : {"head", "sphere", "pot"}) {
     ImagingOptions o = RealisticImaging();
     const RasterShot shot = RenderRasterShot(*MakeScene(name), rig, o);
     std::printf("%s realistic 640x480, %dx%d rays per pixel: %.0f ms\n", name, o.supersample, o.supersample,
                 shot.render_ms);
-    EXPECT_GT(shot.render_ms, 0.0);
+    EXPECT_LT(shot.render_ms, 60000.0);
   }
 }
 

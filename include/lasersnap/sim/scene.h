@@ -5,6 +5,9 @@
 // 550 mm). Curved objects sit around 400-480 mm and fill a good part of the 640x480 image;
 // "sphere", "head" and "pot" stand in front of a black backdrop wall at kBackdropDepthMm
 // (albedo kBackdropAlbedo, IsObject() false), "plane" and "tilted-plane" fill the whole view.
+// Hits are exact: sphere, planes and the head (a union of ellipsoids and a neck cylinder) in
+// closed form; the pot (a spline surface of revolution) by a Lipschitz-certified march and a
+// bracketed Illinois/bisection refinement to 1e-9 mm. Normals are analytic.
 #pragma once
 
 #include <memory>
