@@ -211,7 +211,9 @@ IntrinsicsPage::IntrinsicsPage(CalibrationWizard* wizard) : QWizardPage(wizard),
   ll->setContentsMargins(0, 0, 0, 0);
   table_ = MakeTable({tr("Photo"), tr("Corners"), tr("RMS px"), tr("Max px"), tr("Status")}, left);
   table_->setObjectName(QStringLiteral("photoTable"));
-  table_->horizontalHeader()->setSectionResizeMode(0, QHeaderView::ResizeToContents);
+  for (int c = 0; c < 4; ++c) table_->horizontalHeader()->setSectionResizeMode(c, QHeaderView::ResizeToContents);
+  table_->horizontalHeader()->setSectionResizeMode(4, QHeaderView::Stretch);
+  table_->setWordWrap(false);
   ll->addWidget(table_, 1);
   result_ = new QLabel(tr("No photos yet."), left);
   result_->setObjectName(QStringLiteral("intrinsicsResult"));
@@ -223,8 +225,9 @@ IntrinsicsPage::IntrinsicsPage(CalibrationWizard* wizard) : QWizardPage(wizard),
   view_->SetPlaceholderText(tr("Select a photo to see its corners."));
   split->addWidget(left);
   split->addWidget(view_);
-  split->setStretchFactor(0, 5);
-  split->setStretchFactor(1, 6);
+  split->setStretchFactor(0, 1);
+  split->setStretchFactor(1, 1);
+  split->setSizes({560, 600});
   layout->addWidget(split, 1);
 
   connect(add_, &QPushButton::clicked, this, [this]() {
@@ -443,6 +446,10 @@ void IntrinsicsPage::UpdateTable() {
 void IntrinsicsPage::SelectPhoto(int index) {
   selected_ = index;
   if (index < 0 || index >= num_photos()) return;
+  if (table_->currentRow() != index) {
+    const QSignalBlocker block(table_);
+    table_->selectRow(index);
+  }
   const Photo& p = photos_[index];
   view_->SetImage(MatToQImage(p.image));
   std::vector<QPointF> corners;
@@ -537,6 +544,7 @@ WallPage::WallPage(CalibrationWizard* wizard) : QWizardPage(wizard), wizard_(wiz
   ll->addWidget(find);
   table_ = MakeTable({tr("Line"), tr("Angle (deg)"), tr("Residual px"), tr("Seen")}, left);
   table_->setObjectName(QStringLiteral("lineTable"));
+  table_->horizontalHeader()->setSectionResizeMode(QHeaderView::Stretch);
   ll->addWidget(table_, 1);
   result_ = new QLabel(left);
   result_->setObjectName(QStringLiteral("wallResult"));

@@ -30,6 +30,7 @@
 #include <exception>
 
 #include "calibration_wizard.h"
+#include "capture_panel.h"
 #include "image_convert.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/io/image_io.h"
@@ -239,7 +240,7 @@ void MainWindow::BuildCentralTabs() {
   view_bar->addSeparator();
   view_bar->addAction(silhouette_action_);
   view_bar->addAction(reset_view_action_);
-  auto* hint = new QLabel(tr("   Left drag: orbit · Shift/middle drag: pan · Wheel: zoom"), view_bar);
+  auto* hint = new QLabel(tr("   Drag: orbit · Shift+drag: pan · Wheel: zoom"), view_bar);
   hint->setStyleSheet(QStringLiteral("color: palette(mid);"));
   view_bar->addWidget(hint);
   vl->addWidget(view_bar);
@@ -307,6 +308,20 @@ void MainWindow::BuildDocks() {
   dock->setObjectName(QStringLiteral("parametersDock"));
   resizeDocks({dock}, {340}, Qt::Horizontal);
   connect(parameters_, &ParametersPanel::parametersChanged, this, &MainWindow::OnParametersChanged);
+
+  // Capture (hw/capture.h): a captured pair opens at once.
+  capture_panel_ = new CapturePanel(this);
+  capture_panel_->setObjectName(QStringLiteral("capturePanel"));
+  capture_panel_->SetRig(rig_);
+  capture_panel_->SetOutputFolder(settings_.last_folder(QStringLiteral("capture")));
+  AddPanelDock(tr("Capture"), capture_panel_, Qt::RightDockWidgetArea, false);
+  connect(capture_panel_, &CapturePanel::pairCaptured, this, [this](const QString& laser, const QString& texture) {
+    settings_.set_last_folder(QStringLiteral("capture"), QFileInfo(laser).absolutePath());
+    OpenPair(laser, texture);
+  });
+  connect(capture_panel_, &CapturePanel::captureFailed, this,
+          [this](const QString& message) { ShowError(tr("Capture failed"), message); });
+  connect(this, &MainWindow::rigChanged, this, [this]() { capture_panel_->SetRig(rig_); });
   connect(parameters_, &ParametersPanel::reconstructRequested, this, &MainWindow::StartReconstruction);
 }
 
@@ -420,6 +435,7 @@ void MainWindow::RestoreSettings() {
       Rig rig = ReadRigFile(QStringToPath(rig_path));
       rig_ = std::move(rig);
       rig_path_ = rig_path;
+      capture_panel_->SetRig(rig_);
     } catch (const std::exception& e) {
       // The remembered rig moved or broke: fall back to the built-in one and say so.
       status_label_->setText(tr("Could not load the last rig (%1); using the built-in rig.")

@@ -36,6 +36,7 @@ class QTimer;
 
 namespace lasersnap::gui {
 
+class CapturePanel;
 class ParametersPanel;
 
 class MainWindow : public QMainWindow {
@@ -85,6 +86,7 @@ class MainWindow : public QMainWindow {
   ImageView* texture_view() const { return texture_view_; }
   MeshViewport* viewport() const { return viewport_; }
   ParametersPanel* parameters() const { return parameters_; }
+  CapturePanel* capture_panel() const { return capture_panel_; }
   QTabWidget* tabs() const { return tabs_; }
   QAction* overlay_action(Overlay overlay) const { return overlay_actions_[static_cast<int>(overlay)]; }
   QAction* render_mode_action(RenderMode mode) const { return mode_actions_[static_cast<int>(mode)]; }
@@ -155,6 +157,7 @@ class MainWindow : public QMainWindow {
   ImageView* texture_view_ = nullptr;
   MeshViewport* viewport_ = nullptr;
   ParametersPanel* parameters_ = nullptr;
+  CapturePanel* capture_panel_ = nullptr;
   QMenu* recent_menu_ = nullptr;
   QMenu* panels_menu_ = nullptr;
   QLabel* status_label_ = nullptr;

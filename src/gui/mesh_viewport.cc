@@ -297,6 +297,14 @@ void MeshViewport::ResetView() {
   Render();
 }
 
+void MeshViewport::Orbit(double azimuth_deg, double elevation_deg) {
+  vtkCamera* camera = vtk_->renderer->GetActiveCamera();
+  camera->Azimuth(azimuth_deg);
+  camera->Elevation(elevation_deg);
+  camera->OrthogonalizeViewUp();
+  Render();
+}
+
 long long MeshViewport::NumCells() const {
   if (!has_mesh_) return 0;
   vtk_->mapper->Update();

@@ -43,6 +43,8 @@ class MeshViewport : public QWidget {
   bool silhouette_visible() const { return silhouette_; }
   // Looks from the camera's optical centre at the mesh, y down as in the photo, fitting it.
   void ResetView();
+  // Turns the camera about the view-up axis / the horizontal axis through the focal point.
+  void Orbit(double azimuth_deg, double elevation_deg);
 
   // What the viewport holds (the mapper input), for the status bar and tests.
   long long NumCells() const;

@@ -31,6 +31,7 @@
 #include "lasersnap/sim/evaluate.h"
 #include "lasersnap/sim/raster_render.h"
 #include "lasersnap/sim/scene.h"
+#include "capture_panel.h"
 #include "main_window.h"
 #include "parameters_panel.h"
 
@@ -244,7 +245,10 @@ class MainWindowTest : public QObject {
     const QImage with_silhouette = viewport->GrabFrame();
     qInfo("silhouette: %lld line cells", viewport->NumSilhouetteLines());
     QVERIFY(viewport->NumSilhouetteLines() > 50);
+    // From the side the silhouette shows the profile (nose, lips, chin), as in Figure 11.
+    viewport->Orbit(60.0, 10.0);
     test::SaveScreenshot(window_.get(), "main_3d_silhouette");
+    viewport->ResetView();
     window_->silhouette_action()->setChecked(false);
     QVERIFY(ImageDifference(viewport->GrabFrame(), with_silhouette) > 0.001);
     window_->render_mode_action(RenderMode::kTextured)->trigger();
@@ -466,6 +470,34 @@ class MainWindowTest : public QObject {
     }
     qInfo("%d cancellations, slowest stop %.1f ms", cancelled, worst_ms);
     QVERIFY(cancelled >= 2);
+  }
+
+  void captureDockTakesAndOpensAPair() {
+    // The simulated camera + raster controller of hw/capture.h, wired by their flash signal.
+    CapturePanel* panel = window_->capture_panel();
+    QVERIFY(panel);
+    const fs::path out = scratch_ / "captures";
+    fs::create_directories(out);
+    panel->SetCamera(QStringLiteral("sim"));
+    panel->SetController(QStringLiteral("sim"));
+    panel->SetScene(QStringLiteral("sphere"));
+    panel->SetOutputFolder(QString::fromStdString(out.string()));
+    QSignalSpy captured(panel, &CapturePanel::pairCaptured);
+    QSignalSpy jobs(window_.get(), &MainWindow::jobFinished);
+    const auto t0 = std::chrono::steady_clock::now();
+    panel->StartCapture();
+    QVERIFY(panel->IsBusy());
+    QTRY_VERIFY_WITH_TIMEOUT(!captured.isEmpty() || !panel->last_error().isEmpty(), 30000);
+    QVERIFY2(panel->last_error().isEmpty(), qPrintable(panel->last_error()));
+    const QString laser = captured.at(0).at(0).toString();
+    qInfo("captured %s in %.0f ms", qPrintable(laser), MsSince(t0));
+    QVERIFY(fs::exists(QStringToPath(laser)));
+    QVERIFY(fs::exists(QStringToPath(captured.at(0).at(1).toString())));
+    // The pair opened and reconstructs.
+    const JobOutcome outcome = WaitForJob(window_.get(), jobs);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    QVERIFY(window_->viewport()->NumCells() > 1000);
+    qInfo("captured sphere: %lld cells", window_->viewport()->NumCells());
   }
 
   void closingWhileAJobRunsExitsCleanly() {
