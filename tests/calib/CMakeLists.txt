@@ -10,4 +10,5 @@ lasersnap_test(calib calibrate_raster_cli SRCS calibrate_raster_cli_test.cc
   DEPS lasersnap_calib lasersnap_sim lasersnap_io)
 add_dependencies(test_calib_calibrate_raster_cli lasersnap)
 lasersnap_test(calib end_to_end SRCS end_to_end_test.cc
-  DEPS lasersnap_calib lasersnap_sim)
+  DEPS lasersnap_calib lasersnap_sim lasersnap_io)
+add_dependencies(test_calib_end_to_end lasersnap)

@@ -1,12 +1,22 @@
 // End to end (issue 4): simulate the wall, calibrate the elevation angles, simulate an object,
 // reconstruct it with the calibrated rig and with the true rig, and compare both with the
 // analytic ground truth. The calibrated rig must be as good as the true one.
+// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
+
 #include <cstdio>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "../test_util.h"
 
 #include "lasersnap/calib/raster_calibration.h"
 #include "lasersnap/core/reconstruction.h"
+#include "lasersnap/io/mesh_io.h"
+#include "lasersnap/io/rig_file.h"
 #include "lasersnap/sim/calib_targets.h"
 #include "lasersnap/sim/evaluate.h"
 #include "lasersnap/sim/raster_render.h"
@@ -72,6 +82,55 @@ TEST(CalibEndToEnd, CalibratedRigReconstructsLikeTheTrueRig) {
   EXPECT_LT(max_dz, 0.2);  // the issue's "depth error under 0.2 mm at 45 cm"
   EXPECT_LT(err_cal.rms_mm, err_true.rms_mm * 1.05 + 0.02);
   EXPECT_LT(err_cal.median_mm, err_true.median_mm + 0.05);
+}
+
+// The same chain through the command line and files: calibrate-raster writes the rig file that
+// drives lasersnap reconstruct; its mesh is as accurate as the one from the true rig file.
+TEST(CalibEndToEnd, CommandLineChain) {
+  namespace fs = std::filesystem;
+  test::ScratchDir dir("calib_e2e");
+  auto q = [](const fs::path& p) {
+    std::string s(1, '\'');
+    s.append(p.string());
+    s.push_back('\'');
+    return s;
+  };
+  Rig truth = MakePrototypeRig();
+  truth.camera.distortion = {-0.09, 0.12, 0.0006, -0.0004, 0.0};
+  sim::ImagingOptions imaging = sim::RealisticImaging();
+  imaging.distortion = truth.camera.distortion;
+  imaging.seed = 51;
+  Rig camera_only;
+  camera_only.camera = truth.camera;
+  WriteRigFile(camera_only, dir / "camera.yml");
+  WriteRigFile(truth, dir / "true_rig.yml");
+  ASSERT_TRUE(cv::imwrite((dir / "wall.png").string(), sim::RenderWallPhoto(truth, 460.0, imaging).shot.laser_bgr));
+  auto r = test::RunLasersnap("calibrate-raster --image " + q(dir / "wall.png") + " --camera " + q(dir / "camera.yml") +
+                              " --wall-distance-mm 460 --baseline-mm 105 --output " + q(dir / "rig.yml"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+
+  const std::unique_ptr<sim::Scene> scene = sim::MakeScene("sphere");
+  imaging.seed = 52;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, truth, imaging);
+  ASSERT_TRUE(cv::imwrite((dir / "laser.png").string(), shot.laser_bgr));
+  ASSERT_TRUE(cv::imwrite((dir / "texture.png").string(), shot.texture_bgr));
+  double rms[2] = {0, 0};
+  size_t vertices[2] = {0, 0};
+  const char* rigs[2] = {"true_rig.yml", "rig.yml"};
+  for (int k = 0; k < 2; ++k) {
+    const fs::path mesh_path = dir / ("mesh" + std::to_string(k) + ".ply");
+    r = test::RunLasersnap("reconstruct --laser " + q(dir / "laser.png") + " --texture " + q(dir / "texture.png") +
+                           " --rig " + q(dir / rigs[k]) + " --output " + q(mesh_path));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const Mesh mesh = ReadPly(mesh_path);
+    vertices[k] = mesh.NumVertices();
+    rms[k] = sim::EvaluatePointsAgainstScene(mesh.vertices_mm, *scene).rms_inliers_mm;
+  }
+  std::printf("[calib] CLI chain: mesh vertices %zu (true rig) / %zu (calibrated); inlier RMS vs truth %.3f / %.3f mm\n",
+              vertices[0], vertices[1], rms[0], rms[1]);
+  ASSERT_GT(vertices[0], 1000u);
+  EXPECT_NEAR(static_cast<double>(vertices[1]), static_cast<double>(vertices[0]), 0.02 * vertices[0]);
+  EXPECT_LT(rms[1], rms[0] * 1.05 + 0.02);
 }
 
 }  // namespace
