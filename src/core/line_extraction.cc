@@ -22,6 +22,7 @@ void LineExtractionOptions::Check() const {
     ThrowUsage("--threshold must be between 0 and 255");
   }
   if (!(min_albedo_fraction > 0 && min_albedo_fraction <= 1)) ThrowUsage("min albedo fraction must be in (0, 1]");
+  if (background_half_window_px < 1 || background_half_window_px > 64) ThrowUsage("background window must be 1 to 64 px");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");
   }
@@ -35,8 +36,8 @@ size_t LinePeaks::Count() const {
 
 namespace {
 
-// Half-window (rows) in which the local background under a line is the minimum: lines are about
-// 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two lines.
+// Default half-window (rows) in which the local background under a line is the minimum: lines
+// are about 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two.
 constexpr int kBackgroundHalfWindow = 4;
 
 inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = kBackgroundHalfWindow) {
@@ -178,7 +179,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       ForEachVerticalMaximum(s, r0, r1, [&](int v, int u, const float* up, const float* mid,
                                             const float* down) {
         const float peak = mid[u];
-        const float bg = LocalBackground(s, v, u);
+        const float bg = LocalBackground(s, v, u, options.background_half_window_px);
         if (peak - bg < threshold) return;
         // The paper's test: opposite-sign slopes above the slope threshold for at least one
         // of the three neighbour pairs.
@@ -195,7 +196,8 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         const bool diag2 = rises(up, up2, ur) && rises(down, down2, ul);
         if (!(vertical || diag1 || diag2)) return;
         // White light or a broad blob is not a laser line.
-        const float other_peak = s_other.at<float>(v, u) - LocalBackground(s_other, v, u);
+        const float other_peak =
+            s_other.at<float>(v, u) - LocalBackground(s_other, v, u, options.background_half_window_px);
         if (other_peak > max_other * (peak - bg)) return;
         // Width at half height above the background of a wider window: a broad blob raises
         // the near background with it and would look narrow against it.

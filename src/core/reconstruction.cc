@@ -79,8 +79,11 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
 }  // namespace
 
 void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
-                           const ReconstructionOptions& options, ProgressSink* progress) {
-  options.Check();
+                           const ReconstructionOptions& requested, ProgressSink* progress) {
+  requested.Check();
+  const ReconstructionOptions options = requested.scale_pixel_settings_to_image
+                                            ? ScaledToImage(requested, rig.camera.image_width)
+                                            : requested;
   StageTimer timer(result);
   auto keep = [&](const char* name) {
     result.stage_ms.erase(std::remove_if(result.stage_ms.begin(), result.stage_ms.end(),
@@ -104,9 +107,28 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   ReportProgress(progress, 1.0, "done");
 }
 
+ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width) {
+  ReconstructionOptions o = options;
+  const double k = std::max(1.0, image_width / 640.0);
+  if (k == 1.0) return o;
+  auto scale_int = [k](int px) { return static_cast<int>(std::lround(px * k)); };
+  o.extraction.max_line_width_px *= k;
+  o.extraction.background_half_window_px = scale_int(o.extraction.background_half_window_px);
+  o.segments.max_row_jump_px *= k;
+  o.segments.min_segment_length_px = scale_int(o.segments.min_segment_length_px);
+  o.segments.smoothing_half_window = scale_int(o.segments.smoothing_half_window);
+  o.labels.min_island_length_px = scale_int(o.labels.min_island_length_px);
+  o.labels.min_top_line_extent_px = scale_int(o.labels.min_top_line_extent_px);
+  o.holes.max_gap_px *= k;
+  return o;
+}
+
 ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, const Rig& rig,
-                                 const ReconstructionOptions& options, ProgressSink* progress) {
-  options.Check();
+                                 const ReconstructionOptions& requested, ProgressSink* progress) {
+  requested.Check();
+  const ReconstructionOptions options = requested.scale_pixel_settings_to_image
+                                            ? ScaledToImage(requested, laser_bgr.cols)
+                                            : requested;
   if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs the elevation angles");
   const cv::Size rig_size(rig.camera.image_width, rig.camera.image_height);
   if (laser_bgr.size() != rig_size) ThrowBadInput("laser photo size differs from the rig's image size");
@@ -134,7 +156,7 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
     if (s.line_id >= 0) seen[s.line_id] = true;
   }
   result.num_lines_found = static_cast<int>(std::count(seen.begin(), seen.end(), true));
-  ReconstructFromLabels(result, texture_bgr, rig, options, progress);
+  ReconstructFromLabels(result, texture_bgr, rig, requested, progress);  // scales itself
   return result;
 }
 

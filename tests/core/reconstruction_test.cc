@@ -241,3 +241,31 @@ TEST(Reconstruction, FacesAreCounterClockwiseSeenFromTheCamera) {
 
 }  // namespace
 }  // namespace lasersnap
+
+namespace lasersnap {
+namespace {
+
+TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
+  // The prototype rig at 1600x1200 (same field of view): lines are 2.5x wider and farther apart.
+  Rig rig = MakePrototypeRig();
+  const double s = 2.5;
+  rig.camera.image_width = 1600;
+  rig.camera.image_height = 1200;
+  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, 799.5, 0, rig.camera.fy() * s, 599.5, 0, 0, 1);
+  const auto scene = sim::MakeScene("tilted-plane");
+  sim::ImagingOptions imaging = sim::RealisticImaging();
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  std::printf("1600x1200 tilted-plane realistic: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%\n",
+              stats.rms_inliers_mm, 100 * stats.fraction_over_threshold, 100 * sim::MeshCoverage(r.mesh, shot, shot.rig));
+  EXPECT_GE(r.num_lines_found, 55);  // the tilt takes a few lines out of the frame
+  EXPECT_LE(stats.rms_inliers_mm, 0.4);
+  EXPECT_LE(stats.fraction_over_threshold, 0.002);
+  EXPECT_GE(sim::MeshCoverage(r.mesh, shot, shot.rig), 0.97);
+  EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
+}
+
+}  // namespace
+}  // namespace lasersnap

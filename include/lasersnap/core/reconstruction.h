@@ -27,6 +27,9 @@ struct LineExtractionOptions {
   // Reject bright things that are not laser lines: a peak whose half-maximum width across the
   // line exceeds this many pixels, or where the other channels are as bright (white light).
   double max_line_width_px = 6.0;
+  // Rows above and below a peak searched for the background under it (the dark gap between
+  // two lines).
+  int background_half_window_px = 4;
   double max_other_channel_ratio = 0.85;
   // Beyond the paper: divide the laser photo by the albedo seen in the texture photo (same
   // viewpoint), so a line crossing a dark patch keeps its shape and its centre (no albedo-edge
@@ -181,6 +184,9 @@ Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::M
 
 // ---------------------------------------------------------------- the whole
 struct ReconstructionOptions {
+  // Pixel-valued settings are given for a 640-pixel-wide photo (the paper's camera) and scaled
+  // by width / 640 for larger photos, where lines, gaps and jumps are proportionally wider.
+  bool scale_pixel_settings_to_image = true;
   LineExtractionOptions extraction;
   SegmentOptions segments;
   LabelOptions labels;
@@ -202,6 +208,9 @@ struct ReconstructionResult {
   std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
   int num_lines_found = 0;
 };
+
+// The options with every pixel-valued setting multiplied by image_width / 640 (at least 1).
+ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width);
 
 // Runs all stages. laser_bgr and texture_bgr must already be rotated and rig-sized
 // (PrepareImageForRig). texture_bgr may be empty (no texture).
