@@ -182,6 +182,7 @@ std::string ScanReportJson(const ScanResult& r) {
   s << "{\n  \"frames\": " << r.frames_used << ",\n  \"points\": " << r.points.size()
     << ",\n  \"statistical_outliers\": " << r.merge_stats.statistical_outliers
     << ",\n  \"radius_outliers\": " << r.merge_stats.radius_outliers
+    << ",\n  \"plane_outliers\": " << r.merge_stats.plane_outliers
     << ",\n  \"merged_points\": " << r.cloud.size() << ",\n  \"mesh_vertices\": " << r.mesh.NumVertices()
     << ",\n  \"mesh_faces\": " << r.mesh.NumFaces();
   if (r.mesh.NumFaces() > 0) {

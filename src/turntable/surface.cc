@@ -163,11 +163,11 @@ OrientedCloud MergeAndOrient(const std::vector<ScanPoint>& points, const MergeOp
   if (kept_xyz.size() < 10) {
     ThrowNothingToReconstruct("fewer than 10 laser points survive outlier removal");
   }
-  // PCA normals, each turned toward the camera that saw the point.
-  cloud.points_mm = kept_xyz;
-  cloud.colors_rgb = kept_rgb;
-  cloud.normals.resize(kept_xyz.size());
+  // PCA normals, each turned toward the camera that saw the point; points far off their
+  // neighbours' plane (beyond plane_sigma_factor robust sigmas) are dropped as well.
   {
+    std::vector<cv::Vec3f> normals(kept_xyz.size());
+    std::vector<double> residual(kept_xyz.size());
     PointIndex index(kept_xyz);
     const auto nn = index.Nearest(kept_xyz, options.normal_neighbours);
     cv::parallel_for_(cv::Range(0, static_cast<int>(kept_xyz.size())), [&](const cv::Range& r) {
@@ -176,9 +176,22 @@ OrientedCloud MergeAndOrient(const std::vector<ScanPoint>& points, const MergeOp
         FitLocalPlane(kept_xyz, nn[i], &c, &n);
         const cv::Vec3d to_camera = cv::Vec3d(kept_cam[i]) - cv::Vec3d(kept_xyz[i]);
         if (n.dot(to_camera) < 0) n = -n;
-        cloud.normals[i] = cv::Vec3f(n);
+        normals[i] = cv::Vec3f(n);
+        residual[i] = std::abs(n.dot(cv::Vec3d(kept_xyz[i]) - c));
       }
     });
+    const double limit = options.plane_sigma_factor > 0
+                             ? options.plane_sigma_factor * 1.4826 * Median(residual) + 1e-9
+                             : 1e300;
+    for (size_t i = 0; i < kept_xyz.size(); ++i) {
+      if (residual[i] > limit) {
+        ++st.plane_outliers;
+        continue;
+      }
+      cloud.points_mm.push_back(kept_xyz[i]);
+      cloud.normals.push_back(normals[i]);
+      cloud.colors_rgb.push_back(kept_rgb[i]);
+    }
   }
   st.output_points = cloud.size();
   if (stats) *stats = st;
@@ -256,7 +269,7 @@ Mesh ReconstructSurface(const OrientedCloud& input, const SurfaceOptions& option
     for (auto& f : mesh.faces) std::swap(f[1], f[2]);
   }
   PointIndex index(cloud.points_mm);
-  const int k = 12;
+  const int k = 20;
   const auto nn = index.Nearest(mesh.vertices_mm, k);
   if (options.project_to_points) {
     // Pull the offset shell back onto the points: project each vertex on the PCA plane of its

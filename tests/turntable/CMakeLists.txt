@@ -4,3 +4,5 @@ lasersnap_test(turntable fabscan SRCS fabscan_test.cc
   DEPS lasersnap_turntable lasersnap_io)
 lasersnap_test(turntable calibration SRCS calibration_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
+lasersnap_test(turntable cli SRCS cli_test.cc
+  DEPS lasersnap_turntable lasersnap_sim lasersnap_io)

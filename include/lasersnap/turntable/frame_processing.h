@@ -74,7 +74,9 @@ std::optional<cv::Vec3d> IntersectRayWithPlane(const cv::Vec2d& xy_normalized,
 // height h = up.(X - axis_point), radius r = distance from the axis.
 struct RoiOptions {
   double radius_mm = 80.0;       // keep r < radius (the table rim and beyond are dropped)
-  double min_height_mm = 1.0;    // keep h > this: the table surface (h = 0) is excluded
+  // Keep h > this: the table surface (h = 0) is excluded with a margin, since near the table
+  // the centre-of-mass window mixes the object's line with the table's.
+  double min_height_mm = 2.0;
   double max_height_mm = 300.0;
   // Height of the table surface relative to axis_point along up (FabScanPi: 0, the platform
   // origin lies on the table).

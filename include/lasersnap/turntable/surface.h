@@ -33,6 +33,9 @@ struct MergeOptions {
   double radius_mm = 2.0;
   int radius_min_neighbours = 4;
   int normal_neighbours = 16;  // PCA normals from this many neighbours
+  // Points farther from their neighbours' PCA plane than this many robust sigmas (1.4826 x the
+  // median residual) are dropped (0 = keep all).
+  double plane_sigma_factor = 4.0;
   // Thin the cloud on a grid of this cell size before meshing (0 = keep all).
   double grid_cell_mm = 0.0;
   void Check() const;
@@ -42,6 +45,7 @@ struct MergeStats {
   size_t input_points = 0;
   size_t statistical_outliers = 0;
   size_t radius_outliers = 0;
+  size_t plane_outliers = 0;
   size_t output_points = 0;
 };
 
@@ -64,7 +68,9 @@ struct BaseOptions {
 };
 
 struct SurfaceOptions {
-  SurfaceMethod method = SurfaceMethod::kPoisson;
+  // Alpha wrap measured better (virtual scan: mesh RMS 0.16 vs 0.20 mm; 400-frame bench: 5 s
+  // vs 62 s for the surface step under load) and is watertight by construction.
+  SurfaceMethod method = SurfaceMethod::kAlphaWrap;
   // Poisson (CGAL::poisson_surface_reconstruction_delaunay): surface approximation
   // parameters in units of the average point spacing.
   double poisson_spacing_factor = 1.0;
