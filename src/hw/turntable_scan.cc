@@ -95,8 +95,8 @@ TurntableScanResult TurntableScanController::Run(ProgressSink* progress) {
         const int l = options_.lasers[i];
         board_.SetLaser(l, true);
         const CapturedImage image = camera_.Capture();
-        board_.SetLaser(l, false);
-        SaveFrame(image, result.laser_dirs[i] / FrameName(k, image.extension));
+        SaveFrame(image, result.laser_dirs[i] / FrameName(k, image.extension));  // kept even if
+        board_.SetLaser(l, false);  // the board fails right after
       }
       if (options_.color_frames) {
         const CapturedImage image = camera_.Capture();
@@ -112,10 +112,10 @@ TurntableScanResult TurntableScanController::Run(ProgressSink* progress) {
     } catch (...) {
       // The board may be what failed.
     }
-    throw HardwareError(e.kind(), std::string(e.what()) + "; " +
-                                      std::to_string(result.frames_captured) + " of " +
-                                      std::to_string(n) + " frames captured so far are kept in " +
-                                      (options_.output_dir / "frames").string() + " with " +
+    throw HardwareError(e.kind(), std::string(e.what()) + "; the frames captured so far are "
+                                      "kept in " + (options_.output_dir / "frames").string() +
+                                      " (" + std::to_string(result.frames_captured) + " of " +
+                                      std::to_string(n) + " steps complete) with " +
                                       result.rig_path.string());
   }
   result.capture_s = std::chrono::duration<double>(Clock::now() - t0).count();

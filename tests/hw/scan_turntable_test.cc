@@ -123,8 +123,11 @@ TEST(ScanTurntable, CommandLineFullScanWritesFramesRigAndAccurateMesh) {
 }
 
 TEST(ScanTurntable, BoardThatStopsAnsweringOrBabblesKeepsTheFramesSoFar) {
-  for (const std::string fault : {"stall:20", "garbage:20", "vanish:20"}) {
-    for (const std::string board : {"horus", "fabscan"}) {
+  // Each fault on a different protocol (every fault x every protocol runs in turntable_board).
+  const std::pair<std::string, std::string> cases[] = {
+      {"stall:20", "horus"}, {"garbage:20", "fabscan"}, {"vanish:20", "lasersnap"}};
+  for (const auto& [fault, board] : cases) {
+    {
       ScratchDir dir("scan_fault");
       const auto t0 = std::chrono::steady_clock::now();
       const auto r = test::RunLasersnap(
@@ -138,7 +141,9 @@ TEST(ScanTurntable, BoardThatStopsAnsweringOrBabblesKeepsTheFramesSoFar) {
       const size_t kept = CountFiles(dir / "frames/laser0");
       EXPECT_GT(kept, 2u);
       EXPECT_LT(kept, 40u);
-      EXPECT_EQ(CountFiles(dir / "frames/color"), kept);
+      // A laser frame is saved as soon as it is taken; its colour frame may not have come.
+      const size_t color = CountFiles(dir / "frames/color");
+      EXPECT_TRUE(color == kept || color + 1 == kept) << color << " vs " << kept;
       EXPECT_TRUE(fs::exists(dir / "rig.yml"));
       EXPECT_FALSE(fs::exists(dir / "scan.ply"));
       EXPECT_LT(s, 60.0);  // no hang: 300-ms replies; generous for sanitizer CI
