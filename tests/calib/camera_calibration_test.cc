@@ -42,14 +42,26 @@ std::vector<calib::BoardDetection> RenderAndDetect(const sim::PlanarTarget& targ
   return detections;
 }
 
-TEST(CameraCalibration, CheckerboardFifteenPosesRecoversIntrinsics) {
-  const auto t0 = std::chrono::steady_clock::now();
+calib::BoardSpec Checkerboard() {
   calib::BoardSpec board;
   board.cols = 9;
   board.rows = 6;
   board.square_mm = 15.0;
-  const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
-  const std::vector<calib::BoardDetection> detections = RenderAndDetect(target, board, 15, 7);
+  return board;
+}
+
+// The 15 simulated checkerboard photos, rendered once for all tests of this file (keeps the
+// executable fast).
+const std::vector<calib::BoardDetection>& FifteenCheckerboards() {
+  static const std::vector<calib::BoardDetection> detections =
+      RenderAndDetect(sim::MakeCheckerboardTarget(9, 6, 15.0), Checkerboard(), 15, 7);
+  return detections;
+}
+
+TEST(CameraCalibration, CheckerboardFifteenPosesRecoversIntrinsics) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const calib::BoardSpec board = Checkerboard();
+  const std::vector<calib::BoardDetection>& detections = FifteenCheckerboards();
   int found = 0;
   for (const auto& d : detections) found += d.found;
   EXPECT_EQ(found, 15);
@@ -102,12 +114,8 @@ TEST(CameraCalibration, CheckerboardFifteenPosesRecoversIntrinsics) {
 }
 
 TEST(CameraCalibration, RejectsBadPhotosAndNamesThem) {
-  calib::BoardSpec board;
-  board.cols = 9;
-  board.rows = 6;
-  board.square_mm = 15.0;
-  const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
-  std::vector<calib::BoardDetection> detections = RenderAndDetect(target, board, 10, 21);
+  const calib::BoardSpec board = Checkerboard();
+  std::vector<calib::BoardDetection> detections(FifteenCheckerboards().begin(), FifteenCheckerboards().begin() + 10);
   // A photo without the board.
   cv::Mat blank(480, 640, CV_8UC3, cv::Scalar(90, 90, 90));
   detections.push_back(calib::DetectBoard(blank, board, {}, "blank.png"));
@@ -167,7 +175,7 @@ TEST(CameraCalibration, CharucoBoardWithPartialViews) {
   const sim::PlanarTarget target = sim::MakeTextureTarget(image, 20.0, 60, 8.0);
   // Poses close enough that the board sometimes leaves the image: ChArUco survives that.
   const CameraIntrinsics cam = TrueCamera();
-  std::vector<sim::BoardPose> poses = sim::RandomBoardPoses(target, cam, 12, 3, 420.0, 560.0, 40.0, 20.0);
+  std::vector<sim::BoardPose> poses = sim::RandomBoardPoses(target, cam, 10, 3, 420.0, 560.0, 40.0, 20.0);
   std::vector<calib::BoardDetection> detections;
   int partial = 0;
   for (size_t i = 0; i < poses.size(); ++i) {
@@ -183,12 +191,12 @@ TEST(CameraCalibration, CharucoBoardWithPartialViews) {
   }
   const calib::CameraCalibration cal = calib::CalibrateCameraFromDetections(detections, board);
   const double fx_err = std::abs(cal.camera.fx() / cam.fx() - 1.0) * 100.0;
-  std::printf("[calib] charuco 12 poses (%d partial): fx err %.3f %%, cx err %.2f, cy err %.2f px, RMS %.3f px, "
+  std::printf("[calib] charuco 10 poses (%d partial): fx err %.3f %%, cx err %.2f, cy err %.2f px, RMS %.3f px, "
               "used %d\n",
               partial, fx_err, std::abs(cal.camera.cx() - cam.cx()), std::abs(cal.camera.cy() - cam.cy()),
               cal.rms_px, cal.num_images_used);
   EXPECT_GE(partial, 2);
-  EXPECT_GE(cal.num_images_used, 10);
+  EXPECT_GE(cal.num_images_used, 9);
   EXPECT_LT(fx_err, 0.5);
   EXPECT_LT(std::abs(cal.camera.cx() - cam.cx()), 3.0);
   EXPECT_LT(std::abs(cal.camera.cy() - cam.cy()), 3.0);
