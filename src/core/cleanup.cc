@@ -51,47 +51,51 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
   options.Check();
   const size_t n = samples.size();
   std::vector<bool> alive(n, true);
+  const auto lines = ByLine(samples, alive);
 
   // Spikes along each line: depth far from the median of its neighbours on the line.
-  {
-    auto lines = ByLine(samples, alive);
-    for (auto& [id, idx] : lines) {
-      const int m = static_cast<int>(idx.size());
-      for (int k = 0; k < m; ++k) {
-        std::vector<double> z;
-        const float u = samples[idx[k]].pixel[0];
-        for (int j = std::max(0, k - 3); j <= std::min(m - 1, k + 3); ++j) {
-          if (std::abs(samples[idx[j]].pixel[0] - u) <= 12.f) z.push_back(samples[idx[j]].point_in_cam_mm[2]);
-        }
-        if (z.size() < 4) continue;
-        const double dz = std::abs(samples[idx[k]].point_in_cam_mm[2] - Median(z));
-        if (dz > options.spike_threshold_mm) alive[idx[k]] = false;
+  for (const auto& [id, idx] : lines) {
+    const int m = static_cast<int>(idx.size());
+    for (int k = 0; k < m; ++k) {
+      float z[7];
+      int count = 0;
+      const float u = samples[idx[k]].pixel[0];
+      for (int j = std::max(0, k - 3); j <= std::min(m - 1, k + 3); ++j) {
+        if (std::abs(samples[idx[j]].pixel[0] - u) <= 12.f) z[count++] = samples[idx[j]].point_in_cam_mm[2];
       }
+      if (count < 4) continue;
+      std::nth_element(z, z + count / 2, z + count);
+      if (std::abs(samples[idx[k]].point_in_cam_mm[2] - z[count / 2]) > options.spike_threshold_mm) alive[idx[k]] = false;
     }
   }
 
   // Spacing along lines and between lines, in mm, for the normalised plane.
   double along = 1.0, across = 1.0;
   {
-    std::vector<double> d_along, z;
-    auto lines = ByLine(samples, alive);
-    for (auto& [id, idx] : lines) {
+    std::vector<double> d_along, d_across;
+    for (auto it = lines.begin(); it != lines.end(); ++it) {
+      const auto& idx = it->second;
       for (size_t k = 0; k + 1 < idx.size(); ++k) {
         const cv::Vec3f& a = samples[idx[k]].point_in_cam_mm;
         const cv::Vec3f& b = samples[idx[k + 1]].point_in_cam_mm;
         d_along.push_back(std::hypot(a[0] - b[0], a[1] - b[1]));
-        z.push_back(a[2]);
       }
-    }
-    // Adjacent lines: the median |dY| between consecutive line ids at the same column.
-    std::map<std::pair<int, int>, float> y_at;  // (u, line) -> Y
-    for (size_t i = 0; i < n; ++i) {
-      if (alive[i]) y_at[{static_cast<int>(samples[i].pixel[0]), samples[i].line_id}] = samples[i].point_in_cam_mm[1];
-    }
-    std::vector<double> d_across;
-    for (const auto& [key, y] : y_at) {
-      auto it = y_at.find({key.first, key.second + 1});
-      if (it != y_at.end()) d_across.push_back(std::abs(it->second - y));
+      // Adjacent lines: |dY| between line id and id + 1 at the same column (both sorted by u).
+      const auto next = std::next(it);
+      if (next == lines.end() || next->first != it->first + 1) continue;
+      const auto& jdx = next->second;
+      for (size_t a = 0, b = 0; a < idx.size() && b < jdx.size();) {
+        const float ua = samples[idx[a]].pixel[0], ub = samples[jdx[b]].pixel[0];
+        if (std::abs(ua - ub) < 0.5f) {
+          d_across.push_back(std::abs(samples[jdx[b]].point_in_cam_mm[1] - samples[idx[a]].point_in_cam_mm[1]));
+          ++a;
+          ++b;
+        } else if (ua < ub) {
+          ++a;
+        } else {
+          ++b;
+        }
+      }
     }
     if (!d_along.empty()) along = std::max(1e-3, Median(d_along));
     if (!d_across.empty()) across = std::max(1e-3, Median(d_across));

@@ -145,10 +145,23 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     cv::Mat albedo;
     tex_planes[options.laser_channel].convertTo(albedo, CV_32F);
     cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
-    cv::Mat sorted = albedo.reshape(1, 1).clone();
-    const int k = static_cast<int>(sorted.total() * 0.95);
-    std::nth_element(sorted.ptr<float>(), sorted.ptr<float>() + k, sorted.ptr<float>() + sorted.total());
-    const float bright = std::max(1.0f, sorted.ptr<float>()[k]);
+    // The bright level: 95th percentile of the 8-bit channel, from a histogram (linear time).
+    std::array<int, 256> hist{};
+    const cv::Mat& channel8 = tex_planes[options.laser_channel];
+    for (int r = 0; r < channel8.rows; ++r) {
+      const uchar* row = channel8.ptr<uchar>(r);
+      for (int c = 0; c < channel8.cols; ++c) ++hist[row[c]];
+    }
+    const int target = static_cast<int>(0.95 * channel8.total());
+    int bright_level = 255;
+    for (int level = 0, seen = 0; level < 256; ++level) {
+      seen += hist[level];
+      if (seen >= target) {
+        bright_level = level;
+        break;
+      }
+    }
+    const float bright = std::max(1.0f, static_cast<float>(bright_level));
     cv::Mat gain;
     cv::max(albedo / bright, options.min_albedo_fraction, gain);
     laser /= gain;
