@@ -126,10 +126,10 @@ void ImageView::ClearOverlays() {
 void ImageView::SetPeaks(const LinePeaks& peaks) {
   ClearLayer(Overlay::kPeaks);
   if (peaks.image_size.empty()) return;
-  // Tens of thousands of peaks: rasterised once into an image at 4x the photo's resolution
+  // Tens of thousands of peaks: rasterised once into an image at 2x (markers 3x) the photo's resolution
   // (a path of that many pieces would take a second to stroke on every repaint). Each peak is a
   // short tick across the line at its sub-pixel row.
-  constexpr int kScale = 4;
+  constexpr int kScale = 2;
   QImage layer(peaks.image_size.width * kScale, peaks.image_size.height * kScale,
                QImage::Format_ARGB32_Premultiplied);
   layer.fill(Qt::transparent);
@@ -137,12 +137,13 @@ void ImageView::SetPeaks(const LinePeaks& peaks) {
   int n = 0;
   for (const auto& column : peaks.columns) {
     for (const LinePeak& p : column) {
-      const int x0 = p.u * kScale + 1;
-      const int yc = static_cast<int>(std::lround((p.v + 0.5) * kScale));
-      for (int y = yc - 1; y <= yc + 1; ++y) {
+      // A kScale x kScale block: one photo pixel wide, centred on the sub-pixel row.
+      const int x0 = p.u * kScale;
+      const int y0 = static_cast<int>(std::lround((p.v + 0.5) * kScale)) - kScale / 2;
+      for (int y = y0; y < y0 + kScale; ++y) {
         if (y < 0 || y >= layer.height()) continue;
         QRgb* row = reinterpret_cast<QRgb*>(layer.scanLine(y));
-        for (int x = x0; x < x0 + kScale - 2 && x < layer.width(); ++x) row[x] = color;
+        for (int x = x0; x < x0 + kScale && x < layer.width(); ++x) row[x] = color;
       }
       ++n;
     }
@@ -193,9 +194,9 @@ void ImageView::SetReferenceColumn(int u) {
 
 namespace {
 
-// Thousands of markers: drawn once into a transparent image at 4x the photo's resolution
+// Thousands of markers: drawn once into a transparent image at 2x (markers 3x) the photo's resolution
 // (stroking them as one path on every repaint takes about half a second).
-constexpr int kLayerScale = 4;
+constexpr int kLayerScale = 3;
 
 QGraphicsPixmapItem* MarkerLayer(const QSize& image_size, const std::vector<Sample3D>& samples,
                                  const QColor& color, bool cross) {

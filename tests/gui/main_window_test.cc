@@ -15,6 +15,7 @@
 #include <QSpinBox>
 #include <QTabWidget>
 #include <QTest>
+#include <QTimer>
 
 #include <QVTKOpenGLNativeWidget.h>
 
@@ -111,7 +112,11 @@ class MainWindowTest : public QObject {
     laser_ = PrepareImageForRig(ReadImageBgr(pair_dir_ / "laser.png", "laser"), rig_, "laser");
     texture_ = PrepareImageForRig(ReadImageBgr(pair_dir_ / "texture.png", "texture"), rig_, "texture");
     t0 = std::chrono::steady_clock::now();
-    reference_ = Reconstruct(laser_, texture_, ReadRigFile(pair_dir_ / "rig.yml"), ReconstructionOptions{});
+    try {
+      reference_ = Reconstruct(laser_, texture_, ReadRigFile(pair_dir_ / "rig.yml"), ReconstructionOptions{});
+    } catch (const std::exception& e) {
+      QFAIL(e.what());
+    }
     qInfo("direct Reconstruct: %.0f ms, %d lines, %zu faces", MsSince(t0), reference_.num_lines_found,
           reference_.mesh.NumFaces());
     QVERIFY(reference_.mesh.NumFaces() > 1000);
@@ -208,12 +213,14 @@ class MainWindowTest : public QObject {
     QVERIFY(repaint_ms < 150.0);
     view->FitToWindow();
     test::SaveScreenshot(window_.get(), "main_laser_overlays");
-    // Leave peaks off and the rest on for a readable close-up screenshot.
-    for (int i = 1; i < kNumOverlays; ++i) window_->overlay_action(static_cast<Overlay>(i))->trigger();
+    // Peaks off and the rest on, zoomed in on the nose, for a readable close-up.
+    for (int i = 0; i < kNumOverlays; ++i) window_->overlay_action(static_cast<Overlay>(i))->setChecked(i != 0);
+    QVERIFY(!view->IsOverlayVisible(Overlay::kPeaks));
+    QVERIFY(view->IsOverlayVisible(Overlay::kSegments));
     view->ZoomBy(2.5);
-    view->centerOn(QPointF(320, 200));
+    view->centerOn(QPointF(320, 300));
     test::SaveScreenshot(window_.get(), "main_laser_overlays_zoom");
-    window_->overlay_action(Overlay::kPeaks)->trigger();
+    for (int i = 0; i < kNumOverlays; ++i) window_->overlay_action(static_cast<Overlay>(i))->setChecked(true);
     view->FitToWindow();
   }
 
@@ -430,6 +437,34 @@ class MainWindowTest : public QObject {
     QVERIFY(window_->OpenFolder(QString::fromStdString(pair_dir_.string())));
     WaitForJob(window_.get(), spy);
     QVERIFY(!window_->IsBusy());
+    QTest::qWait(300);  // let the new photo and mesh paint
+
+    // The window never freezes: a 10 ms timer keeps firing while a job runs and its result is
+    // shown (overlays, mesh upload).
+    {
+      QElapsedTimer clock;
+      qint64 last = 0, worst_gap = 0;
+      QTimer ticker;
+      ticker.setInterval(10);
+      connect(&ticker, &QTimer::timeout, [&]() {
+        worst_gap = std::max(worst_gap, clock.elapsed() - last);
+        last = clock.elapsed();
+      });
+      clock.start();
+      ticker.start();
+      window_->StartReconstruction();
+      WaitForJob(window_.get(), spy);
+      QTest::qWait(300);
+      ticker.stop();
+      qInfo("event loop during a reconstruction and its display: longest gap %lld ms", worst_gap);
+      const auto tm = std::chrono::steady_clock::now();
+      window_->laser_view()->SetPeaks(window_->result()->peaks);
+      window_->laser_view()->SetSegments(window_->result()->segments);
+      window_->laser_view()->SetFilledSamples(window_->result()->filled);
+      window_->laser_view()->SetRemovedOutliers(window_->result()->cleanup.removed);
+      qInfo("  of which building the overlays: %.1f ms", MsSince(tm));
+      QVERIFY(worst_gap < 500);
+    }
     spy.clear();
     int cancelled = 0;
     double worst_ms = 0.0;
@@ -506,8 +541,7 @@ class MainWindowTest : public QObject {
     window->show();
     QVERIFY(QTest::qWaitForWindowExposed(window.get()));
     QVERIFY(window->OpenFolder(QString::fromStdString(pair_dir_.string())));
-    QTest::qWait(30);
-    QVERIFY(window->IsWorkerRunning());  // the library is working on the pair
+    QVERIFY(window->IsWorkerRunning());
     const auto t0 = std::chrono::steady_clock::now();
     QVERIFY(window->close());
     const double close_ms = MsSince(t0);
