@@ -36,7 +36,7 @@ int RunReconstruct(int argc, char** argv) {
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
               "default: estimated from the photo")
       .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
-      .Option("sample-step", "PX", "keep every n-th column of each line", false, "2")
+      .Option("sample-step", "PX", "keep every n-th column of each line", false, "1")
       .Option("laser-channel", "NAME", "red, green or blue", false, "red")
       .Option("max-gap", "PX", "longest gap along a line that hole filling bridges", false, "60")
       .Option("depth-range", "MIN,MAX", "working volume in mm for the top-most line check; "
