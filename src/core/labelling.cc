@@ -7,9 +7,10 @@
 //  1. In every column, two vertically adjacent peaks say "the lower one is n lines below the
 //     upper one", with n = round(gap / local line spacing). Each column is one vote.
 //  2. Votes between the same two segments are pooled; the relative ids come from a maximum
-//     spanning tree grown from the longest segment of the reference column, then are refined
-//     by weighted majority until stable (a wrong vote across a nose or chin is outvoted by the
-//     columns where the same two lines meet on smooth skin).
+//     spanning tree grown from the longest segment of the reference column, then from a robust
+//     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
+//     (a wrong vote across a nose or chin is outvoted by the columns where the same two lines
+//     meet on smooth skin).
 //  3. Segments unconnected to the skeleton (islands) are placed by interpolating the ids of the
 //     labelled lines above and below them in every column they span, and kept only when the
 //     columns agree (dropped, not guessed).
@@ -17,7 +18,6 @@
 //     order are dropped.
 //  5. The top-most labelled line is line 0 (the paper's assumption).
 #include <algorithm>
-#include <cstdio>
 #include <cmath>
 #include <map>
 #include <numeric>
