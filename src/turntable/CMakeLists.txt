@@ -13,3 +13,11 @@ lasersnap_library(turntable
   DEPS lasersnap_core lasersnap_io opencv_core opencv_imgproc opencv_calib3d Eigen3::Eigen
   PRIVATE_DEPS CGAL::CGAL)
 target_compile_definitions(lasersnap_turntable PRIVATE CGAL_EIGEN3_ENABLED)
+
+# CGAL 5.5's Poisson_reconstruction_function::Cell_hint::get() forms a reference from its null
+# hint pointer before the first locate (Poisson_reconstruction_function.h:265): formally UB, it
+# only computes an iterator from the address and reads nothing. UBSan's null check stops the
+# sanitizer run there, so that one check is off for the one CGAL file; every other check stays.
+if(LASERSNAP_SANITIZE)
+  set_source_files_properties(surface_cgal.cc PROPERTIES COMPILE_OPTIONS "-fno-sanitize=null")
+endif()
