@@ -18,6 +18,9 @@ target_compile_definitions(lasersnap_turntable PRIVATE CGAL_EIGEN3_ENABLED)
 # hint pointer before the first locate (Poisson_reconstruction_function.h:265): formally UB, it
 # only computes an iterator from the address and reads nothing. UBSan's null check stops the
 # sanitizer run there, so that one check is off for the one CGAL file; every other check stays.
+# With that flag GCC 12 also reports a false maybe-uninitialized inside boost::optional in
+# CGAL's Side_of_triangle_mesh, silenced for this file in sanitizer builds only.
 if(LASERSNAP_SANITIZE)
-  set_source_files_properties(surface_cgal.cc PROPERTIES COMPILE_OPTIONS "-fno-sanitize=null")
+  set_source_files_properties(surface_cgal.cc PROPERTIES COMPILE_OPTIONS
+                              "-fno-sanitize=null;-Wno-maybe-uninitialized")
 endif()
