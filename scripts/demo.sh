@@ -13,4 +13,4 @@ mkdir -p out
 ./build/release/lasersnap reconstruct --laser sample_images/head/laser.jpg \
     --texture sample_images/head/texture.jpg --rig sample_images/head/rig.yml \
     --output out/head.obj --json-report out/head.json
-echo "demo: open out/head.obj in any mesh viewer, or run ./build/release/src/gui/lasersnap-studio"
+echo "demo: open out/head.obj in any mesh viewer, or run ./build/release/lasersnap-studio"
