@@ -20,6 +20,7 @@ void RowLineOptions::Check() const {
   if (window_half_px < 1 || window_half_px > 30) ThrowUsage("line window must be 1-30 pixels");
   if (!(max_line_width_px > 0.0)) ThrowUsage("maximum line width must be positive");
   if (u_begin < 0) ThrowUsage("line search column range must start at >= 0");
+  if (v_begin < 0) ThrowUsage("line search row range must start at >= 0");
   if (row_step < 1) ThrowUsage("row step must be >= 1");
 }
 
@@ -42,12 +43,15 @@ std::vector<RowCentre> ExtractRowCentres(const cv::Mat& laser_bgr, const RowLine
   const int width = laser_bgr.cols;
   const int u0 = std::clamp(o.u_begin, 0, width);
   const int u1 = o.u_end <= 0 ? width : std::clamp(o.u_end, 0, width);
+  const int v0 = std::clamp(o.v_begin, 0, laser_bgr.rows);
+  const int v1 = o.v_end <= 0 ? laser_bgr.rows : std::clamp(o.v_end, 0, laser_bgr.rows);
   std::vector<RowCentre> out;
-  if (u1 - u0 < 3) return out;
+  if (u1 - u0 < 3 || v1 <= v0) return out;
 
   // 1D Gaussian weights along the row.
   const int half_k = o.smooth_kernel_px / 2;
-  std::vector<float> kernel(o.smooth_kernel_px, 1.f);
+  float kernel[31];
+  std::fill(kernel, kernel + 31, 1.f);
   if (half_k > 0) {
     const double sigma = 0.3 * ((o.smooth_kernel_px - 1) * 0.5 - 1) + 0.8;  // OpenCV's rule
     double sum = 0;
@@ -55,51 +59,86 @@ std::vector<RowCentre> ExtractRowCentres(const cv::Mat& laser_bgr, const RowLine
       kernel[i + half_k] = static_cast<float>(std::exp(-i * i / (2 * sigma * sigma)));
       sum += kernel[i + half_k];
     }
-    for (float& k : kernel) k = static_cast<float>(k / sum);
+    for (int i = 0; i < o.smooth_kernel_px; ++i) kernel[i] = static_cast<float>(kernel[i] / sum);
   }
 
+  // One pass per row over the laser channel of [u0, u1): the raw profile and its maximum. The
+  // smoothed profile is a convex combination of raw values, so it can reach the threshold
+  // only within half_k pixels of a raw value that does: rows without one are skipped, and the
+  // smoothing is evaluated only there and where the width test and the centre of mass look
+  // (on demand, cached per row). Results are those of smoothing the whole row.
   const int n = u1 - u0;
+  const int channel = o.laser_channel;
+  const float threshold = static_cast<float>(o.threshold);
+  // Slack for float rounding of the kernel sum (weights add up to 1 +- a few ulp).
+  const float candidate_level = threshold - 1e-3f * (1.f + threshold);
   std::vector<float> raw(n), smooth(n);
-  out.reserve(laser_bgr.rows / o.row_step);
-  for (int v = 0; v < laser_bgr.rows; v += o.row_step) {
-    const cv::Vec3b* row = laser_bgr.ptr<cv::Vec3b>(v);
-    for (int i = 0; i < n; ++i) {
-      const cv::Vec3b& p = row[u0 + i];
-      float value = p[o.laser_channel];
-      if (o.subtract_other_channels) {
-        float other = 0.f;
-        for (int c = 0; c < 3; ++c) {
-          if (c != o.laser_channel) other = std::max<float>(other, p[c]);
-        }
-        value = std::max(0.f, value - other);
+  std::vector<int> smooth_row(n, -1);  // row for which smooth[i] is valid
+  out.reserve((v1 - v0) / o.row_step + 1);
+  for (int v = v0; v < v1; v += o.row_step) {
+    const uchar* px = laser_bgr.ptr<uchar>(v) + 3 * u0;
+    float raw_max = 0.f;
+    if (!o.subtract_other_channels) {
+      for (int i = 0; i < n; ++i) {
+        const float value = px[3 * i + channel];
+        raw[i] = value;
+        raw_max = std::max(raw_max, value);
       }
-      raw[i] = value;
+    } else {
+      const int c1 = (channel + 1) % 3, c2 = (channel + 2) % 3;
+      for (int i = 0; i < n; ++i) {
+        const int d = static_cast<int>(px[3 * i + channel]) - std::max(px[3 * i + c1], px[3 * i + c2]);
+        const float value = static_cast<float>(std::max(0, d));
+        raw[i] = value;
+        raw_max = std::max(raw_max, value);
+      }
     }
-    // Smoothing (clamped borders) and the peak.
-    int best = -1;
-    float best_value = static_cast<float>(o.threshold);
-    for (int i = 0; i < n; ++i) {
+    if (raw_max < candidate_level) continue;
+    const auto smooth_at = [&](int i) -> float {
+      if (smooth_row[i] == v) return smooth[i];
       float s = 0.f;
-      for (int k = -half_k; k <= half_k; ++k) {
-        s += kernel[k + half_k] * raw[std::clamp(i + k, 0, n - 1)];
+      if (i >= half_k && i + half_k < n) {
+        const float* r = &raw[i - half_k];
+        for (int k = 0; k < o.smooth_kernel_px; ++k) s += kernel[k] * r[k];
+      } else {
+        for (int k = -half_k; k <= half_k; ++k) s += kernel[k + half_k] * raw[std::clamp(i + k, 0, n - 1)];
       }
       smooth[i] = s;
-      if (s >= best_value) {
-        // Ties keep the first; plateaus are centred by the centre of mass below.
-        if (s > best_value || best < 0) {
+      smooth_row[i] = v;
+      return s;
+    };
+    // The peak: smoothed maximum >= threshold, ties keep the first (plateaus are centred by
+    // the centre of mass below). Candidates in increasing order, each once.
+    int best = -1;
+    float best_value = threshold;
+    int next_unvisited = 0;
+    for (int j = 0; j < n; ++j) {
+      if (raw[j] < candidate_level) continue;
+      const int a = std::max(next_unvisited, j - half_k);
+      const int b = std::min(n - 1, j + half_k);
+      for (int i = a; i <= b; ++i) {
+        const float s = smooth_at(i);
+        if (s >= best_value && (s > best_value || best < 0)) {
           best_value = s;
           best = i;
         }
       }
+      next_unvisited = std::max(next_unvisited, b + 1);
     }
     if (best < 0) continue;
     // Width test: the run above half the peak (relative to the row's background).
     const float half = 0.5f * best_value;
     int left = best, right = best;
-    while (left > 0 && smooth[left - 1] > half) --left;
-    while (right < n - 1 && smooth[right + 1] > half) ++right;
+    while (left > 0 && smooth_at(left - 1) > half) {
+      --left;
+      if (right - left + 1 > o.max_line_width_px) break;
+    }
+    while (right < n - 1 && smooth_at(right + 1) > half) {
+      ++right;
+      if (right - left + 1 > o.max_line_width_px) break;
+    }
     if (right - left + 1 > o.max_line_width_px) continue;
-    // Centre of mass of the raw profile above its local background, in a window that is
+    // Centre of mass of the smoothed profile above its local background, in a window that is
     // re-centred once on the first estimate (a window centred on the integer peak biases the
     // estimate toward it).
     double centre = best;
@@ -107,14 +146,14 @@ std::vector<RowCentre> ExtractRowCentres(const cv::Mat& laser_bgr, const RowLine
       const double lo = centre - o.window_half_px, hi = centre + o.window_half_px;
       const int i0 = std::max(0, static_cast<int>(std::floor(lo)));
       const int i1 = std::min(n - 1, static_cast<int>(std::ceil(hi)));
-      float background = std::min(smooth[i0], smooth[i1]);
+      const float background = std::min(smooth_at(i0), smooth_at(i1));
       double sw = 0, swx = 0;
       for (int i = i0; i <= i1; ++i) {
         // Fractional weight for the two border pixels keeps the window exactly symmetric.
         double frac = 1.0;
         if (i < lo + 0.5) frac = std::clamp(i + 0.5 - lo, 0.0, 1.0);
         if (i > hi - 0.5) frac = std::min(frac, std::clamp(hi + 0.5 - i, 0.0, 1.0));
-        const double w = frac * std::max(0.f, smooth[i] - background);
+        const double w = frac * std::max(0.f, smooth_at(i) - background);
         sw += w;
         swx += w * i;
       }

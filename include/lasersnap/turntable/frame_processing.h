@@ -32,6 +32,9 @@ struct RowLineOptions {
   // Image columns searched: [u_begin, u_end). u_end <= 0 means the image width.
   int u_begin = 0;
   int u_end = 0;
+  // Image rows searched: [v_begin, v_end). v_end <= 0 means the image height.
+  int v_begin = 0;
+  int v_end = 0;
   int row_step = 1;  // process every n-th row (tests on large real frames)
   void Check() const;  // throws Error(kUsage)
 };
