@@ -20,7 +20,8 @@ int RunCalibrateTurntable(int argc, char** argv) {
                  "Calibrates the laser plane(s) and the turntable axis from photos of a checkerboard\n"
                  "standing upright on the table, taken at several table angles (in order of\n"
                  "increasing angle): one laser-off photo per angle and, per laser, one with that\n"
-                 "laser on. Stand the board a little off the axis and turn it within +-60 degrees.");
+                 "laser on. Stand the board a little off the axis (10-20 mm behind it) and turn it\n"
+                 "from -70 to +70 degrees in steps of about 7 (20 or more photos).");
   args.Option("camera", "CAMERA.yml", "camera file with the intrinsics (calibrate-camera)", true)
       .Option("board-images", "DIR", "laser-off board photos, one per table angle, in file-name order", true)
       .MultiOption("laser-images", "DIR...", "per laser, a folder of laser-on photos in the same order", true)

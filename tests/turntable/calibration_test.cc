@@ -1,5 +1,5 @@
 // calibrate-turntable on simulated checkerboard photos (board standing on the virtual table at
-// 13 angles, laser off and each of two lasers on): planes and axis vs the virtual rig's truth.
+// 21 angles, laser off and each of two lasers on): planes and axis vs the virtual rig's truth.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -22,9 +22,13 @@ TEST(TurntableCalibration, PlanesAndAxisFromSimulatedBoards) {
   sim::StandingBoard board;
   board.plane_y_mm = 12.0;  // a little behind the axis, as a user would stand it
   board.centre_x_mm = 3.0;
+  // 21 photos, -70 to +70 degrees in 7-degree steps: the turntable takes them by itself. With
+  // 13 photos over +-60 degrees the laser points span too little of each plane (measured
+  // 0.035 / 0.051 deg, c 0.18 / 0.28 mm).
   std::vector<double> angles;
-  for (double a = -60; a <= 60; a += 10) angles.push_back(a);
+  for (int k = -10; k <= 10; ++k) angles.push_back(7.0 * k);
   sim::TurntableImaging imaging = sim::RealisticTurntableImaging();
+  imaging.supersample = 3;  // anti-aliased board edges; 4 measured no better and 1.7x slower
   const auto shots = sim::RenderBoardShots(tt, board, angles, imaging);
   std::vector<BoardPhotoSet> photos;
   for (size_t i = 0; i < shots.size(); ++i) {
@@ -50,12 +54,13 @@ TEST(TurntableCalibration, PlanesAndAxisFromSimulatedBoards) {
                 "%.4f deg, offset error %.4f mm (c), %.4f mm at the axis\n",
                 l, cal.plane_reports[l].points, cal.plane_reports[l].poses, cal.plane_reports[l].trimmed,
                 cal.plane_reports[l].rms_mm, cal.plane_reports[l].max_mm, normal_err, offset_err, at_axis);
-    // Issue target: 0.05 deg and 0.1 mm. Measured 0.035 / 0.051 deg; the offset c (at the camera
-    // origin, 300 mm from the board) inherits the normal error times that lever arm, so the
-    // offset is held to 0.1 mm where the laser meets the object (at the axis).
-    EXPECT_LT(normal_err, 0.06);
-    EXPECT_LT(at_axis, 0.1);
-    EXPECT_LT(offset_err, 0.35);
+    // Issue target: normal 0.05 deg, offset 0.1 mm. The offset c is taken at the camera origin,
+    // ~300 mm from the board, so it inherits the normal error times that lever arm (0.1 mm there
+    // needs ~0.02 deg); the offset at the axis is printed too. Measured (seeds 7 / 11 / 23):
+    // normal <= 0.019 deg, c <= 0.071 mm.
+    EXPECT_LT(normal_err, 0.05);
+    EXPECT_LT(offset_err, 0.1);
+    EXPECT_LT(at_axis, 0.05);
     EXPECT_LT(cal.plane_reports[l].rms_mm, 0.1);
   }
   const TurntableParams& truth = *tt.rig.turntable;
