@@ -18,12 +18,15 @@ add_library(lasersnap_gui STATIC
   svg_icon.cc
   calibration_wizard.cc
   capture_panel.cc
+  turntable_job.cc
+  turntable_panel.cc
   main_window.cc
   ${PROJECT_SOURCE_DIR}/resources/lasersnap.qrc)
 set_target_properties(lasersnap_gui PROPERTIES AUTOMOC ON AUTORCC ON AUTOUIC ON)
 target_include_directories(lasersnap_gui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lasersnap_gui
-  PUBLIC lasersnap_core lasersnap_calib lasersnap_io lasersnap_sim lasersnap_hw Qt5::Widgets
+  PUBLIC lasersnap_core lasersnap_calib lasersnap_io lasersnap_sim lasersnap_hw lasersnap_turntable
+         Qt5::Widgets
          Qt5::Concurrent
   PRIVATE ${VTK_LIBRARIES})
 target_compile_options(lasersnap_gui PRIVATE ${LASERSNAP_WARNINGS})

@@ -38,6 +38,7 @@
 #include "lasersnap/io/rig_file.h"
 #include "parameters_panel.h"
 #include "svg_icon.h"
+#include "turntable_panel.h"
 
 namespace lasersnap::gui {
 namespace {
@@ -323,6 +324,28 @@ void MainWindow::BuildDocks() {
           [this](const QString& message) { ShowError(tr("Capture failed"), message); });
   connect(this, &MainWindow::rigChanged, this, [this]() { capture_panel_->SetRig(rig_); });
   connect(parameters_, &ParametersPanel::reconstructRequested, this, &MainWindow::StartReconstruction);
+
+  // Turntable (issue 7): frames on disk or a hardware scan -> the merged cloud, then the
+  // watertight mesh, in the 3D view; tabbed with the parameters.
+  turntable_panel_ = new TurntablePanel(this);
+  turntable_panel_->setObjectName(QStringLiteral("turntablePanel"));
+  auto* tt_scroll = new QScrollArea(this);
+  tt_scroll->setWidget(turntable_panel_);
+  tt_scroll->setWidgetResizable(true);
+  tt_scroll->setFrameShape(QFrame::NoFrame);
+  tt_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  tt_scroll->setMinimumWidth(std::max(330, turntable_panel_->minimumSizeHint().width() + 24));
+  turntable_dock_ = AddPanelDock(tr("Turntable"), tt_scroll, Qt::RightDockWidgetArea, false);
+  tabifyDockWidget(dock, turntable_dock_);
+  dock->raise();
+  connect(turntable_panel_, &TurntablePanel::cloudReady, this,
+          [this](std::shared_ptr<const Mesh> cloud) { ShowTurntableMesh(std::move(cloud), true); });
+  connect(turntable_panel_, &TurntablePanel::meshReady, this,
+          [this](std::shared_ptr<const Mesh> mesh, const QString& summary) {
+            ShowTurntableMesh(std::move(mesh), false);
+            status_label_->setText(summary);
+          });
+  connect(turntable_panel_, &TurntablePanel::scanFailed, this, &MainWindow::ShowError);
 }
 
 QDockWidget* MainWindow::AddPanelDock(const QString& title, QWidget* panel,
@@ -480,7 +503,7 @@ void MainWindow::UpdateActions() {
   const bool has_photo = !laser_bgr_.empty();
   reconstruct_action_->setEnabled(has_photo);
   cancel_action_->setEnabled(busy);
-  export_action_->setEnabled(result_ && result_->mesh.NumVertices() > 0);
+  export_action_->setEnabled((result_ && result_->mesh.NumVertices() > 0) || turntable_mesh_);
   parameters_->SetBusy(busy || !has_photo);
   progress_->setVisible(busy);
   cancel_button_->setVisible(busy);
@@ -609,7 +632,8 @@ void MainWindow::OpenRigDialog() {
 
 void MainWindow::ExportDialog() {
   QString selected;
-  const QString base = QFileInfo(laser_path_).completeBaseName();
+  const QString base = turntable_mesh_ ? QStringLiteral("turntable")
+                                       : QFileInfo(laser_path_).completeBaseName();
   const QString path = QFileDialog::getSaveFileName(
       this, tr("Export the Mesh"),
       QDir(settings_.last_folder(QStringLiteral("export"))).filePath(base + QStringLiteral("_mesh.obj")),
@@ -750,6 +774,8 @@ void MainWindow::OnJobFinished(const JobOutcome& outcome) {
     }
     result_ = outcome.result;
     result_extraction_ = options_.extraction;
+    turntable_mesh_.reset();
+    viewport_->SetRenderMode(CheckedRenderMode());
     UpdateOverlays();
     viewport_->SetMesh(result_->mesh, texture_bgr_, reset_view_on_next_mesh_);
     reset_view_on_next_mesh_ = false;
@@ -773,6 +799,7 @@ void MainWindow::OnJobFinished(const JobOutcome& outcome) {
 
 void MainWindow::ClearResult() {
   result_.reset();
+  turntable_mesh_.reset();
   result_extraction_.reset();
   laser_view_->ClearOverlays();
   viewport_->ClearMesh();
@@ -834,6 +861,19 @@ void MainWindow::UpdateSummary() {
 }
 
 bool MainWindow::ExportMesh(const QString& path) {
+  if (turntable_mesh_) {  // the turntable panel's mesh is what the viewport shows
+    try {
+      WriteMesh(*turntable_mesh_, QStringToPath(path));
+    } catch (const std::exception& e) {
+      ShowError(tr("Export failed"), QString::fromStdString(e.what()));
+      return false;
+    }
+    settings_.set_last_folder(QStringLiteral("export"), QFileInfo(path).absolutePath());
+    status_label_->setText(tr("Exported %1 triangles of the turntable scan to %2")
+                               .arg(turntable_mesh_->NumFaces())
+                               .arg(QDir::toNativeSeparators(path)));
+    return true;
+  }
   if (!result_ || result_->mesh.NumVertices() == 0) {
     ShowError(tr("Nothing to export"), tr("Reconstruct a photo pair first."));
     return false;
@@ -883,6 +923,25 @@ void MainWindow::ShowError(const QString& title, const QString& message) {
   box->open();
 }
 
+void MainWindow::ShowTurntableMesh(std::shared_ptr<const Mesh> mesh, bool is_cloud) {
+  if (closing_ || !mesh) return;
+  // The cloud comes first (a new scan: fit the view to it, as points); the mesh replaces it
+  // in the user's render mode and keeps the view the user may have turned meanwhile.
+  turntable_mesh_ = is_cloud ? nullptr : mesh;
+  viewport_->SetRenderMode(is_cloud ? RenderMode::kPoints : CheckedRenderMode());
+  viewport_->SetMesh(*mesh, cv::Mat(), /*reset_view=*/is_cloud);
+  tabs_->setCurrentIndex(k3DTab);
+  if (is_cloud) status_label_->setText(tr("Turntable: merged cloud of %1 points, meshing...").arg(mesh->NumVertices()));
+  UpdateActions();
+}
+
+RenderMode MainWindow::CheckedRenderMode() const {
+  for (int i = 0; i < 4; ++i) {
+    if (mode_actions_[i]->isChecked()) return static_cast<RenderMode>(i);
+  }
+  return RenderMode::kTextured;
+}
+
 void MainWindow::closeEvent(QCloseEvent* event) {
   // Cancel the worker and wait for it (the library stops within a fraction of a second), so the
   // process never exits with a thread still running on our images.
@@ -893,6 +952,7 @@ void MainWindow::closeEvent(QCloseEvent* event) {
     job_->Cancel();
     job_->WaitForFinished();
   }
+  turntable_panel_->CancelAndWait();
   SaveSettings();
   event->accept();
 }

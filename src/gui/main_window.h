@@ -38,6 +38,7 @@ namespace lasersnap::gui {
 
 class CapturePanel;
 class ParametersPanel;
+class TurntablePanel;
 
 class MainWindow : public QMainWindow {
   Q_OBJECT
@@ -87,6 +88,10 @@ class MainWindow : public QMainWindow {
   MeshViewport* viewport() const { return viewport_; }
   ParametersPanel* parameters() const { return parameters_; }
   CapturePanel* capture_panel() const { return capture_panel_; }
+  TurntablePanel* turntable_panel() const { return turntable_panel_; }
+  QDockWidget* turntable_dock() const { return turntable_dock_; }
+  // The turntable mesh the viewport shows and Export writes (null when it shows a single shot).
+  std::shared_ptr<const Mesh> turntable_mesh() const { return turntable_mesh_; }
   QTabWidget* tabs() const { return tabs_; }
   QAction* overlay_action(Overlay overlay) const { return overlay_actions_[static_cast<int>(overlay)]; }
   QAction* render_mode_action(RenderMode mode) const { return mode_actions_[static_cast<int>(mode)]; }
@@ -125,6 +130,9 @@ class MainWindow : public QMainWindow {
   void OnProgress(double fraction, const QString& stage);
   void OnParametersChanged(JobKind kind);
   void ShowError(const QString& title, const QString& message);
+  // The turntable panel's merged cloud (points) or mesh, into the viewport and Export.
+  void ShowTurntableMesh(std::shared_ptr<const Mesh> mesh, bool is_cloud);
+  RenderMode CheckedRenderMode() const;
   void OpenPairDialog();
   void OpenFolderDialog();
   void OpenRigDialog();
@@ -158,6 +166,9 @@ class MainWindow : public QMainWindow {
   MeshViewport* viewport_ = nullptr;
   ParametersPanel* parameters_ = nullptr;
   CapturePanel* capture_panel_ = nullptr;
+  TurntablePanel* turntable_panel_ = nullptr;
+  QDockWidget* turntable_dock_ = nullptr;
+  std::shared_ptr<const Mesh> turntable_mesh_;
   QMenu* recent_menu_ = nullptr;
   QMenu* panels_menu_ = nullptr;
   QLabel* status_label_ = nullptr;

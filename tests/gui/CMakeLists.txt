@@ -28,3 +28,8 @@ endfunction()
 
 lasersnap_gui_test(main_window)
 lasersnap_gui_test(calibration_wizard)
+# The turntable dock: checks what VTK renders with VTK's own feature-edge filter.
+find_package(VTK 9.1 REQUIRED COMPONENTS FiltersCore RenderingCore CommonDataModel)
+lasersnap_gui_test(turntable_panel)
+target_link_libraries(test_gui_turntable_panel PRIVATE lasersnap_turntable
+                      VTK::FiltersCore VTK::RenderingCore VTK::CommonDataModel)
