@@ -75,7 +75,9 @@ std::vector<RowCentre> ExtractRowCentres(const cv::Mat& laser_bgr, const RowLine
   std::vector<float> raw(n), smooth(n);
   std::vector<int> smooth_row(n, -1);  // row for which smooth[i] is valid
   out.reserve((v1 - v0) / o.row_step + 1);
-  for (int v = v0; v < v1; v += o.row_step) {
+  // Every row_step-th row counted from row 0, whatever the row range.
+  const int v_first = (v0 + o.row_step - 1) / o.row_step * o.row_step;
+  for (int v = v_first; v < v1; v += o.row_step) {
     const uchar* px = laser_bgr.ptr<uchar>(v) + 3 * u0;
     float raw_max = 0.f;
     if (!o.subtract_other_channels) {
@@ -195,6 +197,113 @@ std::optional<cv::Vec3d> IntersectRayWithPlane(const cv::Vec2d& xy, const LaserP
   return ray * t;
 }
 
+cv::Rect RoiImageBounds(const Rig& rig, int laser_index, const RoiOptions& roi, int margin_px) {
+  const cv::Rect image(0, 0, rig.camera.image_width, rig.camera.image_height);
+  if (!roi.enabled || !rig.turntable || laser_index < 0 ||
+      laser_index >= static_cast<int>(rig.laser_planes.size())) {
+    return image;
+  }
+  const TurntableParams& tt = *rig.turntable;
+  const LaserPlane& plane = rig.laser_planes[laser_index];
+  const double norm_n = cv::norm(plane.normal_in_cam);
+  if (!(norm_n > 0)) return image;
+  const cv::Vec3d n = plane.normal_in_cam / norm_n;
+  const double c = plane.c_mm / norm_n;
+  const cv::Vec3d up = TableUp(tt);
+  const cv::Vec3d& axis_point = tt.axis_point_in_cam_mm;
+  if (std::abs(n.dot(up)) > 0.999) return image;  // plane parallel to the table
+  // Plane coordinates X = O + s w1 + t w2: w1 = up within the plane, w2 horizontal, O the
+  // point of the plane nearest the axis point. Height h = up.(O - P) + s up.w1 - table;
+  // squared radius at fixed s is t^2 + 2 t D.w2 + |D|^2 - (up.D)^2 with D = O - P + s w1.
+  cv::Vec3d w1 = up - n * n.dot(up);
+  w1 /= cv::norm(w1);
+  const cv::Vec3d w2 = n.cross(w1);
+  const cv::Vec3d origin = axis_point - n * (n.dot(axis_point) + c);
+  const double h0 = up.dot(origin - axis_point) - roi.table_height_mm;
+  const double dh_ds = up.dot(w1);
+  double s_lo = (roi.min_height_mm - h0) / dh_ds, s_hi = (roi.max_height_mm - h0) / dh_ds;
+  {
+    // Where the chord exists: disc(s) = b^2 - q(s) >= 0 (a quadratic in s unless the plane is
+    // vertical, when it is constant); sampling between its roots includes the ellipse's tips.
+    const cv::Vec3d d0 = origin - axis_point;
+    const double b0 = d0.dot(w2), u0 = up.dot(d0), k = dh_ds;
+    const double qa = -(1.0 - k * k), qb = -2.0 * (d0.dot(w1) - u0 * k);
+    const double qc = b0 * b0 - d0.dot(d0) + u0 * u0 + roi.radius_mm * roi.radius_mm;
+    if (qa < -1e-12) {
+      const double disc = qb * qb - 4 * qa * qc;
+      if (disc < 0) return {};
+      const double r1 = (-qb + std::sqrt(disc)) / (2 * qa), r2 = (-qb - std::sqrt(disc)) / (2 * qa);
+      s_lo = std::max(s_lo, std::min(r1, r2));
+      s_hi = std::min(s_hi, std::max(r1, r2));
+    } else if (qc < 0) {
+      return {};
+    }
+    if (!(s_hi > s_lo)) return {};
+  }
+  std::vector<cv::Point3d> boundary;
+  const auto chord = [&](double s, double* t_lo, double* t_hi) {
+    const cv::Vec3d d = origin - axis_point + w1 * s;
+    const double b = d.dot(w2);
+    const double q = d.dot(d) - std::pow(up.dot(d), 2) - roi.radius_mm * roi.radius_mm;
+    double disc = b * b - q;
+    if (disc < -1e-6 * (1.0 + roi.radius_mm * roi.radius_mm)) return false;
+    disc = std::max(disc, 0.0);
+    *t_lo = -b - std::sqrt(disc);
+    *t_hi = -b + std::sqrt(disc);
+    return true;
+  };
+  const auto add = [&](double s, double t) {
+    const cv::Vec3d x = origin + w1 * s + w2 * t;
+    boundary.emplace_back(x[0], x[1], x[2]);
+  };
+  constexpr int kSteps = 96, kChordSteps = 24;
+  for (int i = 0; i <= kSteps; ++i) {
+    const double s = s_lo + (s_hi - s_lo) * i / kSteps;
+    double t_lo, t_hi;
+    if (!chord(s, &t_lo, &t_hi)) continue;
+    add(s, t_lo);
+    add(s, t_hi);
+    if (i == 0 || i == kSteps) {
+      for (int j = 1; j < kChordSteps; ++j) add(s, t_lo + (t_hi - t_lo) * j / kChordSteps);
+    }
+  }
+  if (boundary.empty()) return {};
+  for (const auto& x : boundary) {
+    if (!(x.z > 1.0)) return image;  // reaches behind (or into) the camera
+  }
+  const std::vector<cv::Point2d> pixels = ProjectToPixels(boundary, rig.camera);
+  // The lens model must be invertible there (no fold): pixels inside the (enlarged) image
+  // must undistort back to their rays.
+  std::vector<cv::Point2d> check_px;
+  std::vector<cv::Point2d> check_xy;
+  const cv::Rect2d near_image(-0.5 * image.width, -0.5 * image.height, 2.0 * image.width, 2.0 * image.height);
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    if (near_image.contains(pixels[i])) {
+      check_px.push_back(pixels[i]);
+      check_xy.emplace_back(boundary[i].x / boundary[i].z, boundary[i].y / boundary[i].z);
+    }
+  }
+  const std::vector<cv::Point2d> back = UndistortToNormalized(check_px, rig.camera);
+  for (size_t i = 0; i < back.size(); ++i) {
+    if (cv::norm(back[i] - check_xy[i]) > 1e-4) return image;
+  }
+  double u_min = 1e300, u_max = -1e300, v_min = 1e300, v_max = -1e300;
+  for (const auto& p : pixels) {
+    u_min = std::min(u_min, p.x);
+    u_max = std::max(u_max, p.x);
+    v_min = std::min(v_min, p.y);
+    v_max = std::max(v_max, p.y);
+  }
+  // Clamp before converting (far points project far outside).
+  const auto clamp_to = [](double x, double lo, double hi) { return std::clamp(x, lo, hi); };
+  const int u0 = static_cast<int>(std::floor(clamp_to(u_min - margin_px, 0, image.width)));
+  const int u1 = static_cast<int>(std::ceil(clamp_to(u_max + margin_px + 1, 0, image.width)));
+  const int v0 = static_cast<int>(std::floor(clamp_to(v_min - margin_px, 0, image.height)));
+  const int v1 = static_cast<int>(std::ceil(clamp_to(v_max + margin_px + 1, 0, image.height)));
+  if (u1 <= u0 || v1 <= v0) return {};
+  return cv::Rect(u0, v0, u1 - u0, v1 - v0);
+}
+
 std::vector<ScanPoint> TriangulateCentres(const std::vector<RowCentre>& centres,
                                           const cv::Mat& color_bgr, const Rig& rig,
                                           int laser_index, double frame_index,
@@ -267,8 +376,24 @@ std::vector<ScanPoint> ProcessFrame(const cv::Mat& laser_bgr, const cv::Mat& col
   if (!color_bgr.empty() && color_bgr.size() != laser_bgr.size()) {
     ThrowBadInput("the laser-off colour frame differs in size from its laser frame");
   }
-  return TriangulateCentres(ExtractRowCentres(laser_bgr, options.line), color_bgr, rig,
-                            laser_index, frame_index, options, points_in_cam_mm);
+  RowLineOptions line = options.line;
+  if (options.roi.enabled && options.roi.crop_image && rig.turntable &&
+      laser_bgr.cols == rig.camera.image_width && laser_bgr.rows == rig.camera.image_height) {
+    // Pad by the reach of the smoothing and the centre-of-mass window, so that lines at the
+    // ROI's border are measured as without the crop.
+    const int margin = line.window_half_px + line.smooth_kernel_px / 2 + 2;
+    const cv::Rect bounds = RoiImageBounds(rig, laser_index, options.roi, margin);
+    if (bounds.empty()) return {};
+    const int u_end = line.u_end <= 0 ? laser_bgr.cols : line.u_end;
+    const int v_end = line.v_end <= 0 ? laser_bgr.rows : line.v_end;
+    line.u_begin = std::max(line.u_begin, bounds.x);
+    line.v_begin = std::max(line.v_begin, bounds.y);
+    line.u_end = std::min(u_end, bounds.x + bounds.width);
+    line.v_end = std::min(v_end, bounds.y + bounds.height);
+    if (line.u_end <= line.u_begin || line.v_end <= line.v_begin) return {};
+  }
+  return TriangulateCentres(ExtractRowCentres(laser_bgr, line), color_bgr, rig, laser_index,
+                            frame_index, options, points_in_cam_mm);
 }
 
 }  // namespace lasersnap::turntable

@@ -52,6 +52,12 @@ void ScanOptions::Check() const {
   surface.Check();
   if (lasers.empty()) ThrowUsage("no laser selected");
   if (frame_stride < 1) ThrowUsage("--frame-stride must be >= 1");
+  repeats.Check();
+}
+
+void RepeatedFrameOptions::Check() const {
+  if (!(max_shift_px >= 0.0) || !(typical_share >= 0.0)) ThrowUsage("repeated-frame limits must be >= 0");
+  if (min_common_rows < 1) ThrowUsage("repeated-frame detection needs at least 1 common row");
 }
 
 namespace {
@@ -80,29 +86,37 @@ ScanResult Scan(size_t num_frames, const GetFrame& get_frame, const Rig& rig, co
     if (!options.frame_positions.empty() && !std::isfinite(options.frame_positions[i])) continue;
     used.push_back(i);
   }
-  std::vector<std::vector<ScanPoint>> per_frame(used.size());
+  // per_view[j][w]: points of used frame j seen through laser view w (rows in order).
+  const size_t num_views = options.lasers.size();
+  std::vector<std::vector<std::vector<ScanPoint>>> per_view(used.size(), std::vector<std::vector<ScanPoint>>(num_views));
   std::atomic<int> done{0};
   std::mutex error_mutex;
   std::exception_ptr first_error;
+  std::atomic<int64_t> read_us{0}, lines_us{0};
   ReportProgress(progress, 0.0, "process frames");
   cv::parallel_for_(cv::Range(0, static_cast<int>(used.size())), [&](const cv::Range& r) {
     for (int j = r.start; j < r.end; ++j) {
       try {
         CheckCancel(progress);
         const size_t i = used[j];
+        auto t_read = std::chrono::steady_clock::now();
         auto [laser_raw, color_raw] = get_frame(i);
+        auto t_lines = std::chrono::steady_clock::now();
+        read_us += std::chrono::duration_cast<std::chrono::microseconds>(t_lines - t_read).count();
         const std::string what = "frame " + std::to_string(i);
         const cv::Mat laser = PrepareImageForRig(laser_raw, rig, what, options.allow_rescale);
         cv::Mat color;
         if (!color_raw.empty()) color = PrepareImageForRig(color_raw, rig, what + " (colour)", options.allow_rescale);
-        for (const LaserView& view : options.lasers) {
+        for (size_t w = 0; w < num_views; ++w) {
+          const LaserView& view = options.lasers[w];
           FrameOptions fo = options.frame;
           fo.line.u_begin = view.u_begin;
           fo.line.u_end = view.u_end;
           const double position = options.frame_positions.empty() ? static_cast<double>(i) : options.frame_positions[i];
-          auto pts = ProcessFrame(laser, color, rig, view.laser_index, position, fo);
-          per_frame[j].insert(per_frame[j].end(), pts.begin(), pts.end());
+          per_view[j][w] = ProcessFrame(laser, color, rig, view.laser_index, position, fo);
         }
+        lines_us += std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t_lines)
+                        .count();
         const int n = ++done;
         if (progress != nullptr && j % 4 == 0) {
           progress->Update(0.6 * n / static_cast<double>(used.size()), "process frames");
@@ -114,8 +128,59 @@ ScanResult Scan(size_t num_frames, const GetFrame& get_frame, const Rig& rig, co
     }
   });
   if (first_error) std::rethrow_exception(first_error);
-  for (auto& pts : per_frame) result.points.insert(result.points.end(), pts.begin(), pts.end());
-  result.frames_used = static_cast<int>(used.size());
+  result.read_thread_ms = read_us.load() / 1000.0;
+  result.lines_thread_ms = lines_us.load() / 1000.0;
+  // Repeated frames: the line of each used frame against the previous one, row by row.
+  std::vector<char> skip(used.size(), 0);
+  if (options.repeats.detect) {
+    result.frame_shift_px.assign(used.size(), std::nan(""));
+    for (size_t j = 1; j < used.size(); ++j) {
+      std::vector<double> shifts;
+      for (size_t w = 0; w < num_views; ++w) {
+        const auto& a = per_view[j - 1][w];
+        const auto& b = per_view[j][w];
+        size_t ia = 0, ib = 0;
+        while (ia < a.size() && ib < b.size()) {
+          const float va = a[ia].pixel[1], vb = b[ib].pixel[1];
+          if (va < vb) {
+            ++ia;
+          } else if (vb < va) {
+            ++ib;
+          } else {
+            shifts.push_back(std::abs(a[ia].pixel[0] - b[ib].pixel[0]));
+            ++ia;
+            ++ib;
+          }
+        }
+      }
+      if (static_cast<int>(shifts.size()) < options.repeats.min_common_rows) continue;
+      const size_t mid = shifts.size() / 2;
+      std::nth_element(shifts.begin(), shifts.begin() + mid, shifts.end());
+      result.frame_shift_px[j] = shifts[mid];
+    }
+    std::vector<double> finite;
+    for (double x : result.frame_shift_px) {
+      if (std::isfinite(x)) finite.push_back(x);
+    }
+    if (!finite.empty()) {
+      std::nth_element(finite.begin(), finite.begin() + finite.size() / 2, finite.end());
+      const double typical = finite[finite.size() / 2];
+      for (size_t j = 1; j < used.size(); ++j) {
+        const double shift = result.frame_shift_px[j];
+        if (std::isfinite(shift) && shift < options.repeats.max_shift_px &&
+            shift < options.repeats.typical_share * typical) {
+          result.repeated_frames.push_back(static_cast<int>(used[j]));
+          skip[j] = options.repeats.skip;
+        }
+      }
+    }
+  }
+  result.frames_used = 0;
+  for (size_t j = 0; j < used.size(); ++j) {
+    if (skip[j]) continue;
+    ++result.frames_used;
+    for (const auto& pts : per_view[j]) result.points.insert(result.points.end(), pts.begin(), pts.end());
+  }
   result.stage_ms.emplace_back("process frames", MsSince(t0));
   if (result.points.empty()) {
     ThrowNothingToReconstruct("no laser line found in any of the " + std::to_string(used.size()) +
@@ -169,6 +234,12 @@ ScanResult ScanFromFiles(const std::vector<fs::path>& frames, const std::vector<
       rig, options, progress);
 }
 
+ScanResult ScanFromSource(size_t num_frames, const FrameSource& get_frame, const Rig& rig,
+                          const ScanOptions& options, ProgressSink* progress) {
+  if (!get_frame) ThrowUsage("no frame source");
+  return Scan(num_frames, get_frame, rig, options, progress);
+}
+
 Mesh CloudAsMesh(const OrientedCloud& cloud) {
   Mesh mesh;
   mesh.vertices_mm = cloud.points_mm;
@@ -184,7 +255,9 @@ std::string ScanReportJson(const ScanResult& r) {
     << ",\n  \"radius_outliers\": " << r.merge_stats.radius_outliers
     << ",\n  \"plane_outliers\": " << r.merge_stats.plane_outliers
     << ",\n  \"merged_points\": " << r.cloud.size() << ",\n  \"mesh_vertices\": " << r.mesh.NumVertices()
-    << ",\n  \"mesh_faces\": " << r.mesh.NumFaces();
+    << ",\n  \"mesh_faces\": " << r.mesh.NumFaces() << ",\n  \"repeated_frames\": [";
+  for (size_t i = 0; i < r.repeated_frames.size(); ++i) s << (i ? ", " : "") << r.repeated_frames[i];
+  s << "]";
   if (r.mesh.NumFaces() > 0) {
     const TopologyReport t = CheckTopology(r.mesh);
     s << ",\n  \"watertight\": " << (t.Watertight() ? "true" : "false")

@@ -11,3 +11,5 @@ lasersnap_test(turntable cli SRCS cli_test.cc
 target_compile_options(test_turntable_cli PRIVATE -Wno-restrict)
 lasersnap_test(turntable frames_line_finder SRCS frames_line_finder_test.cc
   DEPS lasersnap_turntable lasersnap_sim)
+lasersnap_test(turntable frames_processing SRCS frames_processing_test.cc
+  DEPS lasersnap_turntable lasersnap_sim)

@@ -108,9 +108,30 @@ TEST_F(VirtualScan, PointsAndMeshMatchTheObject) {
                 seen.size(), r.mesh.vertices_mm.size(), mesh.rms, mesh.p99, mesh.max);
     for (const auto& [stage, ms] : r.stage_ms) std::printf("  %-16s %8.1f ms\n", stage.c_str(), ms);
     EXPECT_GT(seen.size(), r.mesh.vertices_mm.size() / 3);
-    // Issue target 0.5 mm: met by the default surface (alpha wrap + snapping). Poisson's result
-    // varies run to run (measured 0.475-0.562 mm max, at the bottom rim), held to 0.75 mm.
+    // Not only the vertices: the faces between them (centroids and edge midpoints of every
+    // face whose three vertices are seen), where chords cut under a curved surface.
+    std::vector<char> is_seen(nn.size(), 0);
+    for (size_t i = 0; i < nn.size(); ++i) {
+      is_seen[i] = !nn[i].empty() && cv::norm(r.mesh.vertices_mm[i] - r.cloud.points_mm[nn[i][0]]) < 0.5;
+    }
+    std::vector<cv::Vec3f> face_samples;
+    for (const auto& f : r.mesh.faces) {
+      if (!(is_seen[f[0]] && is_seen[f[1]] && is_seen[f[2]])) continue;
+      const cv::Vec3f a = r.mesh.vertices_mm[f[0]], b = r.mesh.vertices_mm[f[1]], c = r.mesh.vertices_mm[f[2]];
+      face_samples.push_back((a + b + c) / 3.f);
+      face_samples.push_back((a + b) * 0.5f);
+      face_samples.push_back((b + c) * 0.5f);
+      face_samples.push_back((c + a) * 0.5f);
+    }
+    const Errors faces = PointErrors(*tt_, face_samples);
+    std::printf("faces where the laser saw (%zu samples: centroids + edge midpoints): RMS %.3f mm, p99 %.3f mm, "
+                "max %.3f mm\n", faces.n, faces.rms, faces.p99, faces.max);
+    EXPECT_GT(faces.n, seen.size());
+    // Issue target 0.5 mm (vertices and faces): met by the default surface (alpha wrap +
+    // snapping). Poisson's result varies run to run (measured 0.475-0.562 mm max, at the bottom
+    // rim), held to 0.75 mm.
     EXPECT_LT(mesh.max, method == SurfaceMethod::kAlphaWrap ? 0.5 : 0.75);
+    EXPECT_LT(faces.max, method == SurfaceMethod::kAlphaWrap ? 0.5 : 0.75);
   }
 }
 

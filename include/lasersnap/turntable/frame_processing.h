@@ -35,7 +35,7 @@ struct RowLineOptions {
   // Image rows searched: [v_begin, v_end). v_end <= 0 means the image height.
   int v_begin = 0;
   int v_end = 0;
-  int row_step = 1;  // process every n-th row (tests on large real frames)
+  int row_step = 1;  // process every n-th row, counted from row 0 (tests on large real frames)
   void Check() const;  // throws Error(kUsage)
 };
 
@@ -85,8 +85,20 @@ struct RoiOptions {
   // origin lies on the table).
   double table_height_mm = 0.0;
   bool enabled = true;
+  // Search the laser line only inside the image rectangle where the laser plane meets the ROI
+  // (RoiImageBounds): faster, and a brighter spot outside the ROI (table rim, background) no
+  // longer hides the object's line in that row.
+  bool crop_image = true;
   void Check() const;
 };
+
+// Image rectangle (rotated, rig-sized frame, pixels) holding every pixel whose ray meets laser
+// plane `laser_index` inside the ROI cylinder, padded by margin_px and clipped to the image.
+// Found from the exact boundary of the planar region (plane x cylinder, between the two
+// heights), projected with the lens model. The whole image when the ROI is disabled, the plane
+// is nearly parallel to the table, the region reaches behind the camera or the lens model folds
+// it; an empty rectangle when the plane misses the ROI.
+cv::Rect RoiImageBounds(const Rig& rig, int laser_index, const RoiOptions& roi, int margin_px);
 
 struct FrameOptions {
   RowLineOptions line;

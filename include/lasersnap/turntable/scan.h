@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -30,8 +31,24 @@ struct LaserView {
   int u_end = 0;    // 0 = image width
 };
 
+// Repeated frames (a stalled table or a stale camera buffer delivers the previous view again,
+// as in the FabScanPi data): frame i repeats the previous used frame when, over the image rows
+// where both found their line in the ROI (same laser view), the median |u_i - u_prev| is below
+// max_shift_px AND below typical_share x the median of that shift over all consecutive pairs
+// of the scan. The second test keeps every frame of an object that looks the same at every
+// angle (rotationally symmetric about the axis), whose shifts are all at the noise level.
+struct RepeatedFrameOptions {
+  bool detect = true;
+  bool skip = true;             // drop detected repeats (false: only report them)
+  double max_shift_px = 0.1;
+  double typical_share = 0.25;
+  int min_common_rows = 20;     // fewer rows in common: no decision (frame kept)
+  void Check() const;
+};
+
 struct ScanOptions {
   FrameOptions frame;
+  RepeatedFrameOptions repeats;
   MergeOptions merge;
   SurfaceOptions surface;
   std::vector<LaserView> lasers{LaserView{}};  // one entry per line in each frame
@@ -52,7 +69,22 @@ struct ScanResult {
   Mesh mesh;                      // empty faces with points_only
   std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
   int frames_used = 0;
+  // Repeated frames found (file positions i), skipped unless repeats.skip is false, and the
+  // median line shift (px) of each used frame against the previous one (NaN: no decision).
+  std::vector<int> repeated_frames;
+  std::vector<double> frame_shift_px;
+  // Thread time summed over the workers of "process frames": getting (reading, decoding)
+  // the frames vs extracting and triangulating their lines, ms.
+  double read_thread_ms = 0.0;
+  double lines_thread_ms = 0.0;
 };
+
+// A source of frames: returns the raw laser photo of frame i (as taken) and its laser-off
+// colour photo (or an empty Mat). Called from worker threads, each frame once, so reading and
+// decoding run in parallel with processing and only a few frames are held at a time.
+using FrameSource = std::function<std::pair<cv::Mat, cv::Mat>(size_t frame_index)>;
+ScanResult ScanFromSource(size_t num_frames, const FrameSource& get_frame, const Rig& rig,
+                          const ScanOptions& options, ProgressSink* progress = nullptr);
 
 // Frames already in memory (raw photos as taken: rotation is applied here). color_frames: the
 // matching laser-off frames, or empty. Frame i has table angle i * step_deg.

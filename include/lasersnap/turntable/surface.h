@@ -75,9 +75,13 @@ struct SurfaceOptions {
   // parameters in units of the average point spacing.
   double poisson_spacing_factor = 1.0;
   // Alpha wrap (CGAL::alpha_wrap_3): alpha and offset in mm. The offset shell is then pulled
-  // back onto the points (project_to_points).
+  // back onto the points (project_to_points). Chosen by measurement on the virtual scan (120
+  // frames, 15k merged points; worst error over vertices, face centroids and edge midpoints of
+  // the faces where the laser saw, and the wrap time): alpha/offset 3/0.4: 0.61 mm, 364 ms;
+  // 3/0.3: 0.48 mm, 466 ms; 4/0.3: 0.59 mm; 5/0.3: 0.88 mm; 2/0.2 (2.5x the faces): 1.5 s.
+  // 3/0.3 is the cheapest setting that keeps the whole seen surface within 0.5 mm.
   double wrap_alpha_mm = 3.0;
-  double wrap_offset_mm = 0.4;
+  double wrap_offset_mm = 0.3;
   // Snap each vertex near the data onto the PCA plane of its 12 nearest points (removes the
   // alpha-wrap offset and Poisson's smoothing bias where the laser saw).
   bool project_to_points = true;
