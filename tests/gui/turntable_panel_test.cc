@@ -76,6 +76,23 @@ vtkPolyData* ShownPolyData(MeshViewport* viewport) {
   return vtkPolyData::SafeDownCast(mesh_actor->GetMapper()->GetInputAsDataSet());
 }
 
+// Fraction of pixels that differ by more than `tol` in any channel.
+double ImageDifference(const QImage& a, const QImage& b, int tol = 24) {
+  if (a.size() != b.size() || a.isNull()) return 1.0;
+  const QImage x = a.convertToFormat(QImage::Format_RGB32), y = b.convertToFormat(QImage::Format_RGB32);
+  long differ = 0;
+  for (int r = 0; r < x.height(); ++r) {
+    for (int c = 0; c < x.width(); ++c) {
+      const QRgb p = x.pixel(c, r), q = y.pixel(c, r);
+      differ += (std::abs(qRed(p) - qRed(q)) > tol || std::abs(qGreen(p) - qGreen(q)) > tol ||
+                 std::abs(qBlue(p) - qBlue(q)) > tol)
+                    ? 1
+                    : 0;
+    }
+  }
+  return static_cast<double>(differ) / (static_cast<double>(x.width()) * x.height());
+}
+
 struct EdgeCounts {
   long long boundary = 0, non_manifold = 0;
 };
@@ -197,12 +214,19 @@ class TurntablePanelTest : public QObject {
     // What the viewport holds when the cloud arrives (the window's slot runs first).
     long long cloud_points = -1, cloud_cells = -1;
     size_t cloud_size = 0;
+    QImage cloud_frame;
     auto conn = connect(panel(), &TurntablePanel::cloudReady, this, [&](std::shared_ptr<const Mesh> cloud) {
       cloud_size = cloud->NumVertices();
       cloud_points = window_->viewport()->NumPoints();
       cloud_cells = window_->viewport()->NumCells();
+      // Rendered now, without running the event loop (the mesh may be on its way).
+      cloud_frame = window_->viewport()->GrabFrame();
     });
     panel()->source_tabs()->setCurrentIndex(TurntablePanel::kFramesTab);
+    window_->tabs()->setCurrentIndex(MainWindow::k3DTab);
+    QTest::qWait(100);
+    const QImage empty_frame = window_->viewport()->GrabFrame();
+    QCOMPARE(window_->viewport()->NumPoints(), 0LL);
     const auto t0 = std::chrono::steady_clock::now();
     QTest::mouseClick(panel()->run_button(), Qt::LeftButton);  // the real button
     QVERIFY(panel()->IsBusy());  // the click returned at once: the work is on the worker
@@ -219,6 +243,10 @@ class TurntablePanelTest : public QObject {
     QVERIFY(cloud_size > 1000);
     QCOMPARE(cloud_points, static_cast<long long>(cloud_size));
     QCOMPARE(cloud_cells, static_cast<long long>(cloud_size));
+    cloud_frame.save(test::ScreenshotDir() + QStringLiteral("/turntable_cloud_viewport.png"));
+    const double cloud_pixels = ImageDifference(cloud_frame, empty_frame);
+    qInfo("cloud in the viewport: %.1f %% of the pixels differ from the empty view", 100 * cloud_pixels);
+    QVERIFY(cloud_pixels > 0.01 && cloud_pixels < 0.5);  // points, not a filled surface
 
     // The viewport now holds the mesh: as many vertices as the library's own result (alpha
     // wrap is deterministic; 5 % leaves room for a different thread split), all triangles.
@@ -232,6 +260,10 @@ class TurntablePanelTest : public QObject {
             static_cast<long long>(0.05 * reference_.NumVertices()) + 1);
     QVERIFY(shown_vertices > 300 && shown_vertices < 20000);
     QCOMPARE(window_->tabs()->currentIndex(), static_cast<int>(MainWindow::k3DTab));
+    // Same view as the cloud (kept for the mesh): the surface covers more of it than its points.
+    const double mesh_pixels = ImageDifference(viewport->GrabFrame(), empty_frame);
+    qInfo("mesh in the viewport: %.1f %% of the pixels differ from the empty view", 100 * mesh_pixels);
+    QVERIFY(mesh_pixels > 1.5 * cloud_pixels);
     QVERIFY(window_->turntable_mesh() == outcome.mesh);
 
     // Watertight, by the library's check and by VTK's on what is rendered.
