@@ -36,7 +36,8 @@ int RunReconstruct(int argc, char** argv) {
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
               "default: estimated from the photo")
       .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
-      .Option("sample-step", "PX", "keep every n-th column of each line", false, "1")
+      .Option("sample-step", "PX", "keep every n-th column of each line; auto = 2 px per 640 px of "
+              "photo width", false, "auto")
       .Option("laser-channel", "NAME", "red, green or blue", false, "red")
       .Option("max-gap", "PX", "longest gap along a line that hole filling bridges", false, "60")
       .Option("depth-range", "MIN,MAX", "working volume in mm for the top-most line check; "
@@ -54,7 +55,10 @@ int RunReconstruct(int argc, char** argv) {
   if (args.Has("threshold")) options.extraction.threshold = args.GetDouble("threshold");
   options.holes.enabled = !args.Has("no-fill-holes");
   options.holes.max_gap_px = args.GetDouble("max-gap");
-  options.triangulation.sample_step_px = args.GetInt("sample-step");
+  options.triangulation.sample_step_px = args.Get("sample-step") == "auto" ? 0 : args.GetInt("sample-step");
+  if (args.Get("sample-step") != "auto" && options.triangulation.sample_step_px < 1) {
+    ThrowUsage("--sample-step must be 1 to 200 px, or auto");
+  }
   if (args.Has("depth-range")) {
     const std::string text = args.Get("depth-range");
     double lo = 0, hi = 0;

@@ -101,51 +101,23 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
     if (!d_across.empty()) across = std::max(1e-3, Median(d_across));
   }
 
-  const double min_angle = options.skinny_min_angle_deg * CV_PI / 180.0;
-  for (int pass = 0; pass < options.max_passes; ++pass) {
+  // Paper 4.3: Delaunay of the survivors in the normalised (X, Y) plane; edges longer than 2.5
+  // spacings are hull slivers or bridges over gaps, not evidence of an outlier.
+  {
     std::vector<int> index;
     std::vector<cv::Point2d> pts;
+    std::vector<int> line_id;
     for (size_t i = 0; i < n; ++i) {
       if (!alive[i]) continue;
       index.push_back(static_cast<int>(i));
       pts.emplace_back(samples[i].point_in_cam_mm[0] / along, samples[i].point_in_cam_mm[1] / across);
+      line_id.push_back(samples[i].line_id);
     }
-    if (pts.size() < 3) break;
-    const std::vector<cv::Vec3i> faces = Delaunay2D(pts);
-    std::vector<bool> remove(pts.size(), false);
-    int removed = 0;
-    for (const cv::Vec3i& f : faces) {
-      const cv::Point2d p[3] = {pts[f[0]], pts[f[1]], pts[f[2]]};
-      double len[3];
-      bool long_edge = false;
-      for (int k = 0; k < 3; ++k) {
-        len[k] = cv::norm(p[(k + 1) % 3] - p[(k + 2) % 3]);  // edge opposite vertex k
-        // Hull slivers and bridges over gaps are not evidence of an outlier.
-        if (len[k] > 2.5) long_edge = true;
-      }
-      if (long_edge) continue;
-      int acute = -1;
-      double smallest = CV_PI;
-      for (int k = 0; k < 3; ++k) {
-        const double b = len[(k + 1) % 3], c = len[(k + 2) % 3];
-        if (b <= 0 || c <= 0) continue;
-        const double cosine = std::clamp((b * b + c * c - len[k] * len[k]) / (2 * b * c), -1.0, 1.0);
-        const double angle = std::acos(cosine);
-        if (angle < smallest) {
-          smallest = angle;
-          acute = k;
-        }
-      }
-      if (acute < 0 || smallest >= min_angle) continue;
-      // One vertex per skinny triangle: skip if this triangle already lost one.
-      if (remove[f[0]] || remove[f[1]] || remove[f[2]]) continue;
-      remove[f[acute]] = true;
-      ++removed;
-    }
+    const std::vector<bool> skinny = RemoveSkinnyTriangleVertices(
+        pts, line_id, options.skinny_min_angle_deg * CV_PI / 180.0, 2.5, options.max_passes);
     for (size_t k = 0; k < pts.size(); ++k) {
-      if (remove[k]) alive[index[k]] = false;
+      if (skinny[k]) alive[index[k]] = false;
     }
-    if (removed == 0) break;
   }
 
   CleanupResult result;

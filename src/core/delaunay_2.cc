@@ -1,29 +1,126 @@
 #include "lasersnap/core/delaunay_2.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <CGAL/Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
 namespace lasersnap {
 
-std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
-  using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-  using Vb = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;
-  using Tds = CGAL::Triangulation_data_structure_2<Vb>;
-  using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
+namespace {
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Vb = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;
+using Tds = CGAL::Triangulation_data_structure_2<Vb>;
+using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
+
+void Build(const std::vector<cv::Point2d>& points, Delaunay& dt) {
   std::vector<std::pair<Kernel::Point_2, int>> input;
   input.reserve(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     input.emplace_back(Kernel::Point_2(points[i].x, points[i].y), static_cast<int>(i));
   }
-  Delaunay dt;
   dt.insert(input.begin(), input.end());  // spatially sorted insertion
+}
+
+// The vertex (0-2) at the smallest angle of a triangle if that angle is below the limit and no
+// edge is longer than max_edge; -1 otherwise. The smallest angle is opposite the shortest edge,
+// so one cosine decides it, without acos.
+int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) {
+  double len2[3];
+  for (int k = 0; k < 3; ++k) {
+    const cv::Point2d e = p[(k + 1) % 3] - p[(k + 2) % 3];  // edge opposite vertex k
+    len2[k] = e.dot(e);
+    if (len2[k] > max_edge * max_edge) return -1;
+  }
+  const int k = static_cast<int>(std::min_element(len2, len2 + 3) - len2);
+  const double b2 = len2[(k + 1) % 3], c2 = len2[(k + 2) % 3];
+  if (b2 <= 0 || c2 <= 0) return -1;
+  const double cosine = (b2 + c2 - len2[k]) / (2 * std::sqrt(b2 * c2));
+  return cosine > cos_min_angle ? k : -1;
+}
+}  // namespace
+
+std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
+  Delaunay dt;
+  Build(points, dt);
   std::vector<cv::Vec3i> faces;
   faces.reserve(static_cast<size_t>(dt.number_of_faces()));
   for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
     faces.emplace_back(f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info());
   }
   return faces;
+}
+
+std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
+                                               const std::vector<int>& line_id, double min_angle_rad,
+                                               double max_edge, int max_passes) {
+  std::vector<bool> removed(points.size(), false);
+  if (points.size() < 3 || max_passes <= 0) return removed;
+  Delaunay dt;
+  Build(points, dt);
+  const double cos_min_angle = std::cos(min_angle_rad);
+
+  std::vector<Delaunay::Face_handle> to_test;
+  to_test.reserve(static_cast<size_t>(dt.number_of_faces()));
+  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) to_test.push_back(f);
+
+  for (int pass = 0; pass < max_passes && !to_test.empty(); ++pass) {
+    std::vector<Delaunay::Vertex_handle> doomed;
+    std::vector<char> marked(points.size(), 0);
+    for (const Delaunay::Face_handle& f : to_test) {
+      const int id[3] = {f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info()};
+      // One vertex per skinny triangle: skip if this triangle already lost one.
+      if (marked[id[0]] || marked[id[1]] || marked[id[2]]) continue;
+      if (!line_id.empty() && line_id[id[0]] == line_id[id[1]] && line_id[id[1]] == line_id[id[2]]) continue;
+      const cv::Point2d p[3] = {points[id[0]], points[id[1]], points[id[2]]};
+      const int k = SkinnyVertex(p, cos_min_angle, max_edge);
+      if (k < 0) continue;
+      marked[id[k]] = 1;
+      doomed.push_back(f->vertex(k));
+    }
+    if (doomed.empty()) break;
+    // The neighbours of the removed vertices carry the new triangles that fill their holes.
+    std::vector<Delaunay::Vertex_handle> around;
+    for (const Delaunay::Vertex_handle& v : doomed) {
+      auto c = dt.incident_vertices(v), done = c;
+      do {
+        if (!dt.is_infinite(c) && !marked[c->info()]) around.push_back(c);
+      } while (++c != done);
+    }
+    for (const Delaunay::Vertex_handle& v : doomed) {
+      removed[v->info()] = true;
+      dt.remove(v);
+    }
+    to_test.clear();
+    if (pass + 1 == max_passes || dt.dimension() < 2) break;
+    std::sort(around.begin(), around.end());
+    around.erase(std::unique(around.begin(), around.end()), around.end());
+    for (const Delaunay::Vertex_handle& v : around) {
+      auto f = dt.incident_faces(v), done = f;
+      do {
+        if (!dt.is_infinite(f)) to_test.push_back(f);
+      } while (++f != done);
+    }
+    // Each face once, in an order that does not depend on memory addresses (reproducible runs).
+    std::vector<std::pair<cv::Vec3i, Delaunay::Face_handle>> keyed;
+    keyed.reserve(to_test.size());
+    for (const Delaunay::Face_handle& f : to_test) {
+      int id[3] = {f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info()};
+      std::sort(id, id + 3);
+      keyed.emplace_back(cv::Vec3i(id[0], id[1], id[2]), f);
+    }
+    const auto less = [](const auto& a, const auto& b) {
+      return std::lexicographical_compare(a.first.val, a.first.val + 3, b.first.val, b.first.val + 3);
+    };
+    std::sort(keyed.begin(), keyed.end(), less);
+    to_test.clear();
+    for (size_t i = 0; i < keyed.size(); ++i) {
+      if (i == 0 || keyed[i].first != keyed[i - 1].first) to_test.push_back(keyed[i].second);
+    }
+  }
+  return removed;
 }
 
 }  // namespace lasersnap

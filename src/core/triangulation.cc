@@ -1,4 +1,5 @@
 // Paper section 3.1, Eq. (1)-(3): labelled line pixels to 3D points in the camera frame.
+#include <algorithm>
 #include <cmath>
 
 #include "lasersnap/core/error.h"
@@ -8,7 +9,7 @@
 namespace lasersnap {
 
 void TriangulationOptions::Check() const {
-  if (sample_step_px < 1 || sample_step_px > 200) ThrowUsage("--sample-step must be 1 to 200 px");
+  if (sample_step_px < 0 || sample_step_px > 200) ThrowUsage("--sample-step must be 1 to 200 px, or 0 for automatic");
   if (!(min_depth_mm > 0) || !(max_depth_mm > min_depth_mm)) ThrowUsage("invalid depth limits");
 }
 
@@ -17,6 +18,9 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
   options.Check();
   if (!rig.raster) ThrowBadInput("rig has no 'raster' section");
   const RasterParams& raster = *rig.raster;
+  const int step = options.sample_step_px > 0
+                       ? options.sample_step_px
+                       : std::max(1, static_cast<int>(std::lround(2.0 * rig.camera.image_width / 640.0)));
   std::vector<cv::Point2d> pixels;
   std::vector<std::pair<int, int>> owner;  // segment, line id
   for (size_t si = 0; si < segments.size(); ++si) {
@@ -24,7 +28,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
     if (s.line_id < 0 || s.line_id >= static_cast<int>(raster.elevation_angles_deg.size())) continue;
     for (const LinePeak& p : s.peaks) {
       // Columns on a global grid, so neighbouring lines are sampled at the same u.
-      if (p.u % options.sample_step_px != 0) continue;
+      if (p.u % step != 0) continue;
       pixels.emplace_back(p.u, p.v);
       owner.emplace_back(static_cast<int>(si), s.line_id);
     }

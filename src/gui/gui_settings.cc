@@ -81,7 +81,7 @@ void GuiSettings::LoadOptions(ReconstructionOptions& options) const {
   if (options.extraction.laser_channel < 0 || options.extraction.laser_channel > 2) {
     options.extraction.laser_channel = defaults.extraction.laser_channel;
   }
-  if (options.triangulation.sample_step_px < 1 || options.triangulation.sample_step_px > 100) {
+  if (options.triangulation.sample_step_px < 0 || options.triangulation.sample_step_px > 100) {
     options.triangulation.sample_step_px = defaults.triangulation.sample_step_px;
   }
 }

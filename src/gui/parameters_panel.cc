@@ -57,10 +57,12 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
   sf->addRow(fill_holes_);
   sampling_step_ = new QSpinBox(surface);
   sampling_step_->setObjectName(QStringLiteral("samplingStep"));
-  sampling_step_->setRange(1, 100);
-  sampling_step_->setValue(1);
+  sampling_step_->setRange(0, 100);
+  sampling_step_->setSpecialValueText(tr("auto"));  // 0: 2 px per 640 px of photo width
+  sampling_step_->setValue(0);
   sampling_step_->setSuffix(tr(" px"));
-  sampling_step_->setToolTip(tr("Keep every n-th column of each line (the paper uses 50)"));
+  sampling_step_->setToolTip(tr("Keep every n-th column of each line (the paper uses 50); auto "
+                                "samples every 2 px per 640 px of photo width"));
   sf->addRow(tr("Sampling step"), sampling_step_);
   layout->addWidget(surface);
 

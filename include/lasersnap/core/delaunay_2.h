@@ -11,4 +11,18 @@ namespace lasersnap {
 // counter-clockwise in the points' own axes. Duplicate points: all but one are left out.
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points);
 
+// Paper section 4.3's outlier test on the Delaunay triangulation of points: for every triangle
+// whose smallest angle is below min_angle_rad (and none of whose edges is longer than
+// max_edge, in the points' units: hull slivers and bridges over gaps are no evidence), the
+// vertex at that angle is removed, at most one per triangle. Repeated up to max_passes times;
+// after the first pass the triangulation is updated by removing the vertices (CGAL keeps it
+// Delaunay) and only the triangles around the removed ones are tested again: the others are
+// the same triangles a new triangulation of the survivors would have, and passed already.
+// Triangles whose three points share a line_id (a sliver along one laser line, e.g. on the
+// convex hull) are no evidence either and are skipped; line_id may be empty.
+// Returns, per point, whether it was removed.
+std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
+                                               const std::vector<int>& line_id, double min_angle_rad,
+                                               double max_edge, int max_passes);
+
 }  // namespace lasersnap

@@ -122,7 +122,10 @@ struct Sample3D {
 };
 
 struct TriangulationOptions {
-  int sample_step_px = 1;  // keep every n-th column of each segment (paper: 50)
+  // Keep every n-th column of each segment (the paper: 50). 0 = automatic: 2 px per 640 px of
+  // image width. The segments' centres are smoothed over +-4 px per 640 px (SegmentOptions), so
+  // denser samples add vertices, not detail; halving them halves the cleanup and mesh work.
+  int sample_step_px = 0;
   double min_depth_mm = 50.0;
   double max_depth_mm = 5000.0;
   void Check() const;

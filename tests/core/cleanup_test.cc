@@ -1,0 +1,96 @@
+// Cleanup (paper 4.3) alone: outliers of a known raster are found, clean samples stay, and the
+// incremental Delaunay update leaves no skinny triangle untested.
+#include <cmath>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "lasersnap/core/delaunay_2.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+namespace {
+
+constexpr double kFocalPx = 1059.9, kDepthMm = 450.0;
+
+// A flat wall at 450 mm seen by the prototype camera: 40 lines, one sample every 2 columns.
+// Every 97th sample gets the depth of a neighbouring line's plane (a wrong id moves a sample
+// along its ray, off its line in the (X, Y) plane); those are the outliers.
+std::vector<Sample3D> Wall(std::set<size_t>& outliers, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise_mm(0.0, 0.05);
+  std::vector<Sample3D> samples;
+  for (int line = 0; line < 40; ++line) {
+    const double v = 60 + line * 8.0 - 240;  // pixels from the centre row
+    for (int u = 100; u < 540; u += 2) {
+      const double x = (u - 320) / kFocalPx, y = v / kFocalPx;
+      double z = kDepthMm + noise_mm(rng);
+      if (samples.size() % 97 == 50) {
+        z *= (samples.size() % 2 ? 1.03 : 0.97);  // about one line spacing off in Y
+        outliers.insert(samples.size());
+      }
+      Sample3D s;
+      s.point_in_cam_mm = cv::Vec3f(static_cast<float>(x * z), static_cast<float>(y * z), static_cast<float>(z));
+      s.pixel = cv::Vec2f(static_cast<float>(u), static_cast<float>(v + 240));
+      s.line_id = line;
+      samples.push_back(s);
+    }
+  }
+  return samples;
+}
+
+TEST(Cleanup, RemovesWrongDepthSamplesAndKeepsTheRaster) {
+  std::set<size_t> outliers;
+  const std::vector<Sample3D> samples = Wall(outliers, 1);
+  const CleanupResult r = RemoveOutliers(samples, CleanupOptions{});
+  ASSERT_EQ(r.kept.size() + r.removed.size(), samples.size());
+  // Identify removed samples by position (the result holds copies).
+  size_t found = 0;
+  for (const Sample3D& s : r.removed) {
+    for (size_t i : outliers) found += s.point_in_cam_mm == samples[i].point_in_cam_mm;
+  }
+  const size_t false_alarms = r.removed.size() - found;
+  std::printf("%zu outliers, %zu found, %zu clean samples removed of %zu\n", outliers.size(), found, false_alarms,
+              samples.size() - outliers.size());
+  EXPECT_EQ(found, outliers.size());
+  // Measured 27 (0.3 %), all at line ends, where the hull makes slivers across three lines.
+  EXPECT_LT(false_alarms, (samples.size() - outliers.size()) / 200);  // < 0.5 %
+}
+
+// With passes until nothing changes, a fresh triangulation of the survivors must hold no skinny
+// triangle: if the incremental update missed a changed face, one would be left.
+TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> jitter(-0.3, 0.3);
+  std::vector<cv::Point2d> pts;
+  for (int r = 0; r < 60; ++r) {
+    for (int c = 0; c < 60; ++c) pts.emplace_back(c + jitter(rng), r + jitter(rng));
+  }
+  const double min_angle = 20.0 * CV_PI / 180.0;
+  const std::vector<bool> removed = RemoveSkinnyTriangleVertices(pts, {}, min_angle, 2.5, 20);
+  std::vector<cv::Point2d> survivors;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (!removed[i]) survivors.push_back(pts[i]);
+  }
+  const size_t n_removed = pts.size() - survivors.size();
+  EXPECT_GT(n_removed, 50u);  // the jitter makes many skinny triangles: the test has teeth
+  EXPECT_LT(n_removed, pts.size() / 2);
+  int skinny = 0;
+  for (const cv::Vec3i& f : Delaunay2D(survivors)) {
+    const cv::Point2d p[3] = {survivors[f[0]], survivors[f[1]], survivors[f[2]]};
+    bool long_edge = false;
+    double smallest = CV_PI;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
+      if (std::hypot(a.x, a.y) > 2.5) long_edge = true;
+      smallest = std::min(smallest, std::acos(a.dot(b) / (std::hypot(a.x, a.y) * std::hypot(b.x, b.y))));
+    }
+    skinny += !long_edge && smallest < min_angle;
+  }
+  std::printf("%zu of %zu removed; skinny triangles left: %d\n", n_removed, pts.size(), skinny);
+  EXPECT_EQ(skinny, 0);
+}
+
+}  // namespace
+}  // namespace lasersnap
