@@ -13,3 +13,7 @@ lasersnap_test(turntable frames_line_finder SRCS frames_line_finder_test.cc
   DEPS lasersnap_turntable lasersnap_sim)
 lasersnap_test(turntable frames_processing SRCS frames_processing_test.cc
   DEPS lasersnap_turntable lasersnap_sim)
+lasersnap_test(turntable calib_fabscan_agreement SRCS calib_fabscan_agreement_test.cc
+  DEPS lasersnap_turntable lasersnap_io)
+lasersnap_test(turntable calib_refine_virtual SRCS calib_refine_virtual_test.cc
+  DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
