@@ -120,7 +120,9 @@ TEST(FabscanAgreement, SuspectsMeasured) {
     const TurnOffsetSearch t = FindTurnOffset(a, b, r, false);
     std::printf("sense %s: turn offset search %.2f deg, %zu inliers (%zu at 0)\n", sense ? "opposite" : "as imported",
                 t.offset_deg, t.inliers, t.inliers_at_zero);
-    if (sense == 0) EXPECT_GT(t.inliers, 2 * t.inliers_at_zero);
+    if (sense == 0) {
+      EXPECT_GT(t.inliers, 2 * t.inliers_at_zero);
+    }
     TwoLaserRefineOptions ro;
     ro.refine_laser1_angle = true;
     ro.laser1_angle_start_deg = t.offset_deg;
