@@ -10,6 +10,7 @@
 #include <QComboBox>
 #include <QDockWidget>
 #include <QLabel>
+#include <QLineEdit>
 #include <QMessageBox>
 #include <QProgressBar>
 #include <QPushButton>
@@ -320,6 +321,53 @@ class TurntablePanelTest : public QObject {
     }
   }
 
+  void flatBaseGivesAFlatBottom() {
+    panel()->SetFlatBase(true);
+    QSignalSpy done(panel(), &TurntablePanel::jobFinished);
+    QVERIFY(panel()->StartProcessing());
+    const TurntableOutcome outcome = WaitForScan(done);
+    panel()->SetFlatBase(false);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    QVERIFY(outcome.mesh && outcome.topology.Watertight());
+    // Heights above the table (rig axis, object frame): the base clamps the bottom to a plane.
+    auto flat_count = [&](const Mesh& mesh, double* min_h) {
+      const cv::Vec3d up = turntable::TableUp(*tt_->rig.turntable);
+      const cv::Vec3d p0 = tt_->rig.turntable->axis_point_in_cam_mm;
+      std::vector<double> h;
+      for (const cv::Vec3f& v : mesh.vertices_mm) h.push_back(up.dot(cv::Vec3d(v[0], v[1], v[2]) - p0));
+      *min_h = *std::min_element(h.begin(), h.end());
+      return std::count_if(h.begin(), h.end(), [&](double x) { return x < *min_h + 0.05; });
+    };
+    double base_h = 0, plain_h = 0;
+    const long on_base = flat_count(*outcome.mesh, &base_h);
+    const long plain = flat_count(reference_, &plain_h);
+    qInfo("flat base: %ld vertices within 0.05 mm of the lowest (%.2f mm above the table); "
+          "without: %ld (lowest %.2f mm)", on_base, base_h, plain, plain_h);
+    QVERIFY(on_base >= 20);
+    QVERIFY(on_base > 4 * plain);
+    QCOMPARE(window_->viewport()->NumPoints(), static_cast<long long>(outcome.mesh->NumVertices()));
+  }
+
+  void optionsReachTheScanOptions() {
+    panel()->SetSurfaceMethod(turntable::SurfaceMethod::kPoisson);
+    panel()->SetThreshold(42);
+    panel()->SetFrameStride(3);
+    panel()->SetFlatBase(true);
+    turntable::ScanOptions o = panel()->CurrentOptions();
+    QVERIFY(o.surface.method == turntable::SurfaceMethod::kPoisson);
+    QCOMPARE(o.frame.line.threshold, 42.0);
+    QCOMPARE(o.frame_stride, 3);
+    QVERIFY(o.surface.base.enabled);
+    QVERIFY(o.frame.roi.enabled && o.frame.undistort);
+    panel()->SetSurfaceMethod(turntable::SurfaceMethod::kAlphaWrap);
+    panel()->SetThreshold(30);
+    panel()->SetFrameStride(1);
+    panel()->SetFlatBase(false);
+    o = panel()->CurrentOptions();
+    QVERIFY(o.surface.method == turntable::SurfaceMethod::kAlphaWrap);
+    QVERIFY(!o.surface.base.enabled);
+  }
+
   void cancelStopsTheScan() {
     QSignalSpy done(panel(), &TurntablePanel::jobFinished);
     const auto previous = window_->turntable_mesh();
@@ -492,6 +540,26 @@ class TurntablePanelTest : public QObject {
     // Both lasers' frames were processed (each folder's points in the merge).
     const TurntableFolder f = DetectTurntableFolder(outcome.scan_dir);
     QVERIFY(!f.laser_dirs[0].isEmpty() && !f.laser_dirs[1].isEmpty());
+    QCOMPARE(f.num_frames, 16);
+    QVERIFY(!f.color_dir.isEmpty());
+
+    // The same scan again from the "From Frames" tab (the panel switched to it): laser 0 alone,
+    // then both folders merged, which gives more points.
+    panel()->source_tabs()->setCurrentIndex(TurntablePanel::kFramesTab);
+    auto* lasers = panel()->findChild<QComboBox*>(QStringLiteral("turntableLasers"));
+    QCOMPARE(lasers->count(), 3);  // laser0/, laser1/, both
+    size_t points[2] = {0, 0};
+    for (const TurntableLasers which : {TurntableLasers::kLaser0, TurntableLasers::kBoth}) {
+      panel()->SetLasers(which);
+      QVERIFY(panel()->StartProcessing());
+      const TurntableOutcome again = WaitForScan(done);
+      QVERIFY2(again.error.isEmpty(), qPrintable(again.error));
+      QVERIFY(again.mesh && again.mesh->HasColors());
+      points[which == TurntableLasers::kBoth ? 1 : 0] = again.num_points;
+    }
+    qInfo("from the scan folder: laser 0 %zu points, both lasers %zu points", points[0], points[1]);
+    QVERIFY(points[1] > points[0] + points[0] / 2);
+    panel()->SetLasers(TurntableLasers::kLaser0);
   }
 
   void boardThatStopsAnsweringIsADialogAndKeepsTheFrames() {
@@ -528,13 +596,25 @@ class TurntablePanelTest : public QObject {
   void closingWhileAScanRunsExitsCleanly() {
     QVERIFY(panel()->SetFramesFolder(QString::fromStdString((scan_dir_ / "frames").string())));
     panel()->SetRigPath(QString::fromStdString((scan_dir_ / "rig.yml").string()));
-    QVERIFY(panel()->StartProcessing());
+    panel()->SetThreshold(33);
+    panel()->SetFlatBase(true);
+    QVERIFY(panel()->StartProcessing());  // saves the settings
     QVERIFY(panel()->job()->IsWorkerRunning());
     const auto t0 = std::chrono::steady_clock::now();
     window_->close();
     QVERIFY(!panel()->job()->IsWorkerRunning());
     qInfo("closed with a scan running: %.0f ms", MsSince(t0));
     window_.reset();
+    // The next window remembers the folder, the rig and the options (QSettings via the
+    // studio's store).
+    MainWindow again;
+    QCOMPARE(again.turntable_panel()->findChild<QLineEdit*>(QStringLiteral("turntableFrames"))->text(),
+             QString::fromStdString((scan_dir_ / "frames").string()));
+    QCOMPARE(again.turntable_panel()->findChild<QLineEdit*>(QStringLiteral("turntableRig"))->text(),
+             QString::fromStdString((scan_dir_ / "rig.yml").string()));
+    QCOMPARE(again.turntable_panel()->CurrentOptions().frame.line.threshold, 33.0);
+    QVERIFY(again.turntable_panel()->CurrentOptions().surface.base.enabled);
+    QVERIFY(again.turntable_panel()->run_button()->isEnabled());
   }
 };
 
