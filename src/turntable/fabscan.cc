@@ -295,9 +295,11 @@ Rig RigFromFabscanJson(const std::string& json_text, const std::string& what,
     rig.laser_planes.push_back(LaserPlane{normal / len, -d / len});
   }
   // Axis: X_cam = R X_platform + t; the platform origin (on the table) is t, its z axis R e_z
-  // points up. The sense of rotation was settled on the recorded frames: with axis R e_z and
-  // +step the laser-0 and laser-1 clouds of the bust coincide; with -R e_z they cross (see
-  // tests/turntable/fabscan_test.cc).
+  // points up. Sense: axis R e_z with +step, the opposite of FabScanPi's own processing as the
+  // data README describes it (+angle about platform z on the way to the object frame). The
+  // recorded frames do not decide it: with planes passing near the axis the wrong sense only
+  // turns one laser's cloud into the other's rotated, and both senses refine to ~0.1-0.2 mm
+  // (0.11 mm this way, 0.17 mm the other; calib_fabscan_agreement_test.cc).
   const cv::Matx33d r = Matrix3(Need(calib, "platform_rotation", "calibration", what), "calibration.platform_rotation", what);
   const auto t = Numbers(Need(calib, "platform_translation", "calibration", what), 3, "calibration.platform_translation", what);
   const cv::Vec3d z_up = r * cv::Vec3d(0, 0, 1);

@@ -64,7 +64,7 @@ TEST(Fabscan, ImportGivesTheRecordedCalibration) {
   ASSERT_TRUE(rig.turntable);
   EXPECT_NEAR(rig.turntable->step_deg, 3.6, 1e-12);
   EXPECT_NEAR(rig.turntable->axis_point_in_cam_mm[2], 159.85499134807057, 1e-9);
-  // Axis along R e_z: camera -y (up); the other sense makes the lasers disagree (below).
+  // Axis along R e_z: camera -y (up). (The frames do not decide the sense; see fabscan.cc.)
   EXPECT_LT(rig.turntable->axis_direction_in_cam[1], -0.999);
 }
 
@@ -127,33 +127,36 @@ TEST(Fabscan, TableIsFlatWithItsRimAt70mm) {
 }
 
 TEST(Fabscan, TwoLasersAgreeAndBetterAfterRefinement) {
+  // Why they disagree and what each suspect does: calib_fabscan_agreement_test.cc. In short,
+  // the laser-1 turn started about half a turn from the laser-0 turn (no home switch), so the
+  // recorded calibration compares different sides of the bust; the turn offset is searched,
+  // then refined with the laser-1 plane (3 parameters).
   const Rig rig = ImportedRig();
   const ScanResult a = ScanFromFiles(ListFrameFiles(Frames(0), "frames"), {}, rig, FabscanOptions(0, false));
   const ScanResult b = ScanFromFiles(ListFrameFiles(Frames(1), "frames"), {}, rig, FabscanOptions(1, false));
-  const AgreementStats before = MeasureAgreement(a.cloud.points_mm, b.cloud.points_mm);
-  std::printf("laser 0: %zu points, laser 1: %zu points\n", a.cloud.size(), b.cloud.size());
-  std::printf("before: %zu pairs, median NN %.3f mm, median point-to-surface %.3f mm, RMS %.3f mm\n",
-              before.pairs, before.median_nn_mm, before.median_point_to_surface_mm,
-              before.rms_point_to_surface_mm);
-  EXPECT_LT(before.median_point_to_surface_mm, 2.3);
-  // Wrong rotation sense: the clouds cannot agree.
-  Rig flipped = rig;
-  flipped.turntable->step_deg = -flipped.turntable->step_deg;
-  const ScanResult af = ScanFromFiles(ListFrameFiles(Frames(0), "frames"), {}, flipped, FabscanOptions(0, false));
-  const ScanResult bf = ScanFromFiles(ListFrameFiles(Frames(1), "frames"), {}, flipped, FabscanOptions(1, false));
-  const AgreementStats wrong = MeasureAgreement(af.cloud.points_mm, bf.cloud.points_mm);
-  std::printf("opposite rotation sense: median point-to-surface %.3f mm\n", wrong.median_point_to_surface_mm);
-  EXPECT_GT(wrong.median_point_to_surface_mm, 1.1 * before.median_point_to_surface_mm);
-
-  const RefinementResult refined = RefineTwoLaserAgreement(a.points, b.points, rig, false);
-  std::printf("after refinement: median NN %.3f mm, median point-to-surface %.3f mm, RMS %.3f mm; "
-              "laser-1 normal moved %.3f deg, offset %.3f mm; axis %.3f deg, %.3f mm\n",
-              refined.after.median_nn_mm, refined.after.median_point_to_surface_mm,
-              refined.after.rms_point_to_surface_mm, refined.plane_normal_change_deg,
-              refined.plane_offset_change_mm, refined.axis_direction_change_deg, refined.axis_point_change_mm);
-  EXPECT_LT(refined.after.median_point_to_surface_mm, before.median_point_to_surface_mm);
-  EXPECT_LT(refined.plane_normal_change_deg, 0.5);
-  EXPECT_LT(refined.axis_direction_change_deg, 0.5);
+  std::printf("laser 0: %zu points, laser 1: %zu points\n", a.points.size(), b.points.size());
+  const AgreementStats nn = MeasureAgreement(a.cloud.points_mm, b.cloud.points_mm);
+  const SurfaceAgreement before = MeasureSurfaceAgreement(a.points, b.points);
+  std::printf("recorded calibration: median point-to-surface %.3f mm over the overlap (%zu + %zu points; cloud "
+              "to cloud: median NN %.3f mm, as the data README's ~2 mm)\n",
+              before.median_mm, before.pairs_ab, before.pairs_ba, nn.median_nn_mm);
+  EXPECT_LT(before.median_mm, 3.0);
+  const TurnOffsetSearch search = FindTurnOffset(a.points, b.points, rig, false);
+  TwoLaserRefineOptions o;
+  o.refine_laser1_angle = true;
+  o.laser1_angle_start_deg = search.offset_deg;
+  const TwoLaserRefineResult refined = RefineTwoLasers(a.points, b.points, rig, false, o);
+  std::printf("laser-1 turn offset: searched %.2f deg, refined %.3f deg; at the searched offset %.3f mm; after "
+              "refinement: median point-to-surface %.3f mm (p90 %.3f, %zu + %zu points); laser-1 normal moved %.3f "
+              "deg, offset at the axis %.3f mm\n",
+              search.offset_deg, refined.laser1_angle_offset_deg, refined.before.median_mm, refined.after.median_mm,
+              refined.after.p90_mm, refined.after.pairs_ab, refined.after.pairs_ba, refined.plane_normal_change_deg,
+              refined.plane_offset_change_at_axis_mm);
+  EXPECT_LT(refined.after.median_mm, 0.3);
+  EXPECT_LT(refined.after.median_mm, 0.2 * before.median_mm);
+  EXPECT_GT(refined.after.pairs_ab, 2 * before.pairs_ab);  // the overlap is real now
+  EXPECT_LT(refined.plane_normal_change_deg, 1.0);
+  EXPECT_LT(refined.plane_offset_change_at_axis_mm, 2.0);
 }
 
 }  // namespace

@@ -35,7 +35,7 @@ struct FabscanImportOptions {
 
 // Builds the rig: camera (image size from camera.resolution, swapped for 90/270 rotation),
 // laser_planes, turntable {axis_point = t, axis_direction = R e_z (up), step = 360 / N}; the sense of
-// rotation is the one under which the two lasers' clouds of the recorded bust coincide.
+// rotation is not decided by the recorded frames (see fabscan.cc).
 Rig RigFromFabscanJson(const std::string& json_text, const std::string& what,
                        const FabscanImportOptions& options);
 
