@@ -7,9 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/sim/turntable_render.h"
+#include "lasersnap/turntable/fabscan.h"
 #include "lasersnap/turntable/frame_processing.h"
 #include "lasersnap/turntable/scan.h"
 #include "lasersnap/turntable/surface.h"
@@ -319,6 +323,57 @@ TEST(FramesRepeated, NoFalseRepeatsOnAnObjectThatLooksTheSameAtEveryAngle) {
   EXPECT_LT(shifts[shifts.size() / 2], 0.1);  // the case the typical-shift test is for
   EXPECT_TRUE(r.repeated_frames.empty());
   EXPECT_EQ(r.frames_used, vo.num_frames);
+}
+
+TEST(FramesRepeated, FabscanFramesDocumentedAsRepeatsShiftLeast) {
+  // ../shared/data/fabscanpi/README.md: in 1_1 frames 000 and 001 are the same and 029-032
+  // repeat. They are new captures (different bytes, real sensor noise), so their line moves by
+  // noise, not by zero. Measured, full resolution, ROI radius 68 mm (bust only).
+  namespace fs = std::filesystem;
+  const fs::path data = fs::path(LASERSNAP_SHARED_DATA_DIR) / "fabscanpi";
+  std::ifstream in(data / "config" / "dummy.config.2021-02-17_39d360d.json", std::ios::binary);
+  ASSERT_TRUE(in.good());
+  std::stringstream text;
+  text << in.rdbuf();
+  FabscanImportOptions import;
+  import.frames_per_turn = 100;
+  const Rig rig = RigFromFabscanJson(text.str(), "dummy.config.2021-02-17_39d360d.json", import);
+  ScanOptions o;
+  o.points_only = true;
+  o.frame.undistort = false;
+  o.frame.line.threshold = 30;
+  o.frame.roi.radius_mm = 68.0;
+  o.frame.roi.max_height_mm = 250.0;
+  o.lasers = {LaserView{0, 616, 0}};
+  // Limits for such a camera: 0.3 px and a tenth of typical (one scan: the shifts do not
+  // depend on the limits).
+  o.repeats.max_shift_px = 0.3;
+  o.repeats.typical_share = 0.1;
+  const ScanResult r = ScanFromFiles(ListFrameFiles(data / "1_1", "frames"), {}, rig, o);
+  std::vector<std::pair<double, int>> by_shift;
+  for (size_t j = 0; j < r.frame_shift_px.size(); ++j) {
+    if (std::isfinite(r.frame_shift_px[j])) by_shift.emplace_back(r.frame_shift_px[j], static_cast<int>(j));
+  }
+  ASSERT_GT(by_shift.size(), 90u);
+  std::sort(by_shift.begin(), by_shift.end());
+  const double typical = by_shift[by_shift.size() / 2].first;
+  std::printf("FabScanPi 1_1: typical shift %.3f px; smallest:", typical);
+  for (int i = 0; i < 5; ++i) std::printf(" frame %d %.3f px (%.3f of typical);", by_shift[i].second, by_shift[i].first, by_shift[i].first / typical);
+  std::printf(" frame 30: %.3f px\n", r.frame_shift_px[30]);
+  // The three smallest shifts are documented repeats (1, 31, 32), each about a tenth of
+  // typical (measured 0.080, 0.096, 0.100; the next, frame 56, 0.115).
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(by_shift[i].second == 1 || (by_shift[i].second >= 29 && by_shift[i].second <= 32)) << by_shift[i].second;
+    EXPECT_LT(by_shift[i].first, 0.11 * typical);
+  }
+  // The defaults (0.1 px, a quarter of typical) are for stale copies; real re-captures at
+  // this resolution move by 0.2-0.25 px, so the defaults leave every frame of this scan.
+  EXPECT_GT(by_shift.front().first, RepeatedFrameOptions{}.max_shift_px);
+  std::printf("relaxed limits report:");
+  for (int f : r.repeated_frames) std::printf(" %d", f);
+  std::printf("\n");
+  EXPECT_GE(r.repeated_frames.size(), 2u);
+  for (int f : r.repeated_frames) EXPECT_TRUE(f == 1 || (f >= 29 && f <= 32)) << f;
 }
 
 }  // namespace

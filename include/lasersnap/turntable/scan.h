@@ -37,6 +37,11 @@ struct LaserView {
 // max_shift_px AND below typical_share x the median of that shift over all consecutive pairs
 // of the scan. The second test keeps every frame of an object that looks the same at every
 // angle (rotationally symmetric about the axis), whose shifts are all at the noise level.
+// Measured: virtual turntable (640x480, JPEG): stale copies 0.000-0.038 px, genuine frames
+// >= 0.33 px (median 1.8). FabScanPi 1_1 (1232x1640): the documented repeats 001, 031, 032
+// are new captures that move 0.20-0.25 px (0.08-0.10 of the typical 2.55 px; 030 moves
+// 0.58 px), the nearest genuine frame 0.29 px; the defaults (for stale copies) leave them,
+// max_shift_px 0.3 with typical_share 0.1 finds exactly 001, 031, 032.
 struct RepeatedFrameOptions {
   bool detect = true;
   bool skip = true;             // drop detected repeats (false: only report them)
