@@ -17,3 +17,6 @@ lasersnap_test(turntable calib_fabscan_agreement SRCS calib_fabscan_agreement_te
   DEPS lasersnap_turntable lasersnap_io)
 lasersnap_test(turntable calib_refine_virtual SRCS calib_refine_virtual_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
+lasersnap_test(turntable calib_cli SRCS calib_cli_test.cc
+  DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
+target_compile_options(test_turntable_calib_cli PRIVATE -Wno-restrict)  # test_util.h, as test_turntable_cli
