@@ -775,7 +775,8 @@ void MainWindow::OnJobFinished(const JobOutcome& outcome) {
     result_ = outcome.result;
     result_extraction_ = options_.extraction;
     turntable_mesh_.reset();
-    viewport_->SetRenderMode(CheckedRenderMode());
+    // A turntable cloud left the view in points mode: back to the user's mode.
+    if (viewport_->render_mode() != CheckedRenderMode()) viewport_->SetRenderMode(CheckedRenderMode());
     UpdateOverlays();
     viewport_->SetMesh(result_->mesh, texture_bgr_, reset_view_on_next_mesh_);
     reset_view_on_next_mesh_ = false;
@@ -928,7 +929,8 @@ void MainWindow::ShowTurntableMesh(std::shared_ptr<const Mesh> mesh, bool is_clo
   // The cloud comes first (a new scan: fit the view to it, as points); the mesh replaces it
   // in the user's render mode and keeps the view the user may have turned meanwhile.
   turntable_mesh_ = is_cloud ? nullptr : mesh;
-  viewport_->SetRenderMode(is_cloud ? RenderMode::kPoints : CheckedRenderMode());
+  const RenderMode mode = is_cloud ? RenderMode::kPoints : CheckedRenderMode();
+  if (viewport_->render_mode() != mode) viewport_->SetRenderMode(mode);
   viewport_->SetMesh(*mesh, cv::Mat(), /*reset_view=*/is_cloud);
   tabs_->setCurrentIndex(k3DTab);
   if (is_cloud) status_label_->setText(tr("Turntable: merged cloud of %1 points, meshing...").arg(mesh->NumVertices()));
