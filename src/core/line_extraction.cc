@@ -40,6 +40,14 @@ namespace {
 // are about 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two.
 constexpr int kBackgroundHalfWindow = 4;
 
+// The minimum of s over rows v +- half_window in every column: a vertical erosion, one SIMD pass
+// instead of a column walk per candidate peak.
+cv::Mat VerticalMinimum(const cv::Mat& s, int half_window) {
+  cv::Mat bg;
+  cv::erode(s, bg, cv::Mat::ones(2 * half_window + 1, 1, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  return bg;
+}
+
 inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = kBackgroundHalfWindow) {
   float bg = s.at<float>(v, u);
   const int v0 = std::max(0, v - half_window), v1 = std::min(s.rows - 1, v + half_window);
@@ -63,8 +71,8 @@ void ForEachVerticalMaximum(const cv::Mat& s, int row_begin, int row_end, Fn&& f
 
 }  // namespace
 
-double EstimatePeakThreshold(const cv::Mat& s) {
-  CV_Assert(s.type() == CV_32F);
+namespace {
+double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
@@ -76,7 +84,7 @@ double EstimatePeakThreshold(const cv::Mat& s) {
     for (int u = 0; u < s.cols; u += col_step) {
       const float m = s.at<float>(v, u);
       if (m >= s.at<float>(v - 1, u) && m > s.at<float>(v + 1, u)) {
-        prominences.push_back(m - LocalBackground(s, v, u));
+        prominences.push_back(m - background.at<float>(v, u));
       }
     }
   }
@@ -119,6 +127,12 @@ double EstimatePeakThreshold(const cv::Mat& s) {
   // albedo must survive).
   return std::clamp(std::min(4.0 * noise, 0.35 * line), 5.0, 80.0);
 }
+}  // namespace
+
+double EstimatePeakThreshold(const cv::Mat& s) {
+  CV_Assert(s.type() == CV_32F);
+  return EstimatePeakThreshold(s, VerticalMinimum(s, kBackgroundHalfWindow));
+}
 
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
                            const cv::Mat& texture_bgr) {
@@ -140,14 +154,12 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     }
     // Albedo in the laser's colour from the texture photo, smoothed a little more than the
     // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
-    std::vector<cv::Mat> tex_planes;
-    cv::split(texture_bgr, tex_planes);
-    cv::Mat albedo;
-    tex_planes[options.laser_channel].convertTo(albedo, CV_32F);
+    cv::Mat channel8, albedo;
+    cv::extractChannel(texture_bgr, channel8, options.laser_channel);
+    channel8.convertTo(albedo, CV_32F);
     cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
     // The bright level: 95th percentile of the 8-bit channel, from a histogram (linear time).
     std::array<int, 256> hist{};
-    const cv::Mat& channel8 = tex_planes[options.laser_channel];
     for (int r = 0; r < channel8.rows; ++r) {
       const uchar* row = channel8.ptr<uchar>(r);
       for (int c = 0; c < channel8.cols; ++c) ++hist[row[c]];
@@ -175,7 +187,11 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
 
   LinePeaks result;
   result.image_size = laser_bgr.size();
-  result.threshold_used = options.threshold ? *options.threshold : EstimatePeakThreshold(s);
+  const cv::Mat background = VerticalMinimum(s, options.background_half_window_px);
+  result.threshold_used = options.threshold ? *options.threshold
+                          : options.background_half_window_px == kBackgroundHalfWindow
+                              ? EstimatePeakThreshold(s, background)
+                              : EstimatePeakThreshold(s);
   result.columns.assign(laser_bgr.cols, {});
   const float threshold = static_cast<float>(result.threshold_used);
   const float slope = static_cast<float>(options.slope_threshold);
@@ -192,7 +208,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       ForEachVerticalMaximum(s, r0, r1, [&](int v, int u, const float* up, const float* mid,
                                             const float* down) {
         const float peak = mid[u];
-        const float bg = LocalBackground(s, v, u, options.background_half_window_px);
+        const float bg = background.at<float>(v, u);
         if (peak - bg < threshold) return;
         // The paper's test: opposite-sign slopes above the slope threshold for at least one
         // of the three neighbour pairs.
