@@ -85,12 +85,13 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
                                             ? ScaledToImage(requested, rig.camera.image_width)
                                             : requested;
   StageTimer timer(result);
-  auto keep = [&](const char* name) {
+  // Stage timings of an earlier run of these stages (the GUI re-runs them) are dropped.
+  auto forget = [&](const char* name) {
     result.stage_ms.erase(std::remove_if(result.stage_ms.begin(), result.stage_ms.end(),
                                          [&](const auto& s) { return s.first == name; }),
                           result.stage_ms.end());
   };
-  for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) keep(name);
+  for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) forget(name);
   ReportProgress(progress, 0.55, "triangulate");
   timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
   CheckWorkingVolume(result, rig, options.labels);
