@@ -65,6 +65,7 @@ SurfaceMethod ParseSurfaceMethod(const std::string& name) {
 void SurfaceOptions::Check() const {
   if (!(poisson_spacing_factor > 0.0)) ThrowUsage("Poisson spacing factor must be positive");
   if (!(wrap_alpha_mm > 0.0) || !(wrap_offset_mm > 0.0)) ThrowUsage("alpha wrap alpha and offset must be positive");
+  if (!(wrap_cell_mm >= 0.0)) ThrowUsage("alpha wrap cell must be >= 0 mm");
   if (base.enabled && !(base.spacing_mm > 0.0)) ThrowUsage("base spacing must be positive");
 }
 
@@ -235,6 +236,32 @@ void AddBasePoints(OrientedCloud& cloud, const BaseOptions& base, double* base_h
   }
 }
 
+// One point per occupied grid cell: the centroid of the cell's points (first-seen order).
+std::vector<cv::Vec3f> GridCentroids(const std::vector<cv::Vec3f>& points_mm, double cell_mm) {
+  struct Cell {
+    cv::Vec3d sum{0, 0, 0};
+    int n = 0;
+  };
+  std::unordered_map<uint64_t, int> index;
+  index.reserve(points_mm.size());
+  std::vector<Cell> cells;
+  const double inv = 1.0 / cell_mm;
+  for (const auto& p : points_mm) {
+    const auto key = [&](int a) {
+      return static_cast<uint64_t>(static_cast<int64_t>(std::floor(p[a] * inv)) + (1 << 20)) & 0x1FFFFF;
+    };
+    const uint64_t id = key(0) | (key(1) << 21) | (key(2) << 42);
+    auto [it, inserted] = index.try_emplace(id, static_cast<int>(cells.size()));
+    if (inserted) cells.emplace_back();
+    cells[it->second].sum += cv::Vec3d(p);
+    ++cells[it->second].n;
+  }
+  std::vector<cv::Vec3f> out;
+  out.reserve(cells.size());
+  for (const Cell& c : cells) out.emplace_back(c.sum / c.n);
+  return out;
+}
+
 double SignedVolume(const Mesh& mesh) {
   double v = 0;
   for (const auto& f : mesh.faces) {
@@ -261,7 +288,9 @@ Mesh ReconstructSurface(const OrientedCloud& input, const SurfaceOptions& option
     mesh = internal::PoissonSurface(cloud, options.poisson_spacing_factor);
     if (stage_ms) stage_ms->emplace_back("poisson", MsSince(t0));
   } else {
-    mesh = internal::AlphaWrapSurface(cloud.points_mm, options.wrap_alpha_mm, options.wrap_offset_mm);
+    mesh = internal::AlphaWrapSurface(
+        options.wrap_cell_mm > 0 ? GridCentroids(cloud.points_mm, options.wrap_cell_mm) : cloud.points_mm,
+        options.wrap_alpha_mm, options.wrap_offset_mm);
     if (stage_ms) stage_ms->emplace_back("alpha wrap", MsSince(t0));
   }
   t0 = std::chrono::steady_clock::now();

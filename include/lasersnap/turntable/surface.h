@@ -82,6 +82,12 @@ struct SurfaceOptions {
   // 3/0.3 is the cheapest setting that keeps the whole seen surface within 0.5 mm.
   double wrap_alpha_mm = 3.0;
   double wrap_offset_mm = 0.3;
+  // The wrap sees one point per cell of this size (centroid of the cell's points; 0 = all
+  // points); the snapping below still uses every point. Measured (alpha 3, offset 0.3; worst
+  // seen vertex / face sample, wrap time under load ~6): 120 frames 640x480, 15k points:
+  // cell 0: 0.38 / 0.48 mm, 783 ms; cell 1: 0.41 / 0.44 mm, 589 ms. 400 frames 960x720, 75k
+  // points: cell 0: 0.75 mm, 1477 ms; cell 0.5: 0.84 mm, 1110 ms; cell 1: 0.70 mm, 929 ms.
+  double wrap_cell_mm = 1.0;
   // Snap each vertex near the data onto the PCA plane of its 12 nearest points (removes the
   // alpha-wrap offset and Poisson's smoothing bias where the laser saw).
   bool project_to_points = true;
