@@ -402,7 +402,8 @@ JointAxis RefineBoardPosesJointly(std::vector<BoardPose>* poses, const StandingB
   residuals(x, &r);
   double cost = r.squaredNorm();
   double lambda = 1e-3;
-  for (int it = 0; it < 50; ++it) {
+  bool converged = false;
+  for (int it = 0; it < 50 && !converged; ++it) {
     Eigen::MatrixXd jac(r.size(), np);
     for (int c = 0; c < np; ++c) {
       const double h = (c >= 3 && c < 6) || c == 8 || c == 9 ? 1e-4 : 1e-7;
@@ -430,7 +431,7 @@ JointAxis RefineBoardPosesJointly(std::vector<BoardPose>* poses, const StandingB
         cost = cn;
         lambda = std::max(lambda * 0.3, 1e-9);
         improved = true;
-        if (gain < 1e-10 * cost) it = 1000;
+        converged = gain < 1e-10 * cost;
       } else {
         lambda *= 10;
       }
@@ -490,11 +491,10 @@ TurntableCalibration CalibrateTurntable(const CameraIntrinsics& camera, const st
   if (poses.size() < 3) ThrowNothingToReconstruct("need the board at 3 or more table angles, got " + std::to_string(poses.size()));
   result.poses_used = poses.size();
   const std::vector<BoardPose> single_poses = poses;  // independent PnP poses (axis diagnostics)
+  // Axis from the independent poses: the start of the joint refinement, and its diagnostics.
+  const AxisFit fit = AxisFromPoses(single_poses, board, options);
   JointAxis joint;
-  {
-    const AxisFit initial = AxisFromPoses(single_poses, board, options);
-    if (options.joint_board_refinement) joint = RefineBoardPosesJointly(&poses, board, camera, initial.direction, initial.point);
-  }
+  if (options.joint_board_refinement) joint = RefineBoardPosesJointly(&poses, board, camera, fit.direction, fit.point);
   for (const auto& pose : poses) {
     result.board_reprojection_rms_px.push_back(pose.rms_px);
     result.board_planes_in_cam.push_back(BoardPlaneInCam(pose));
@@ -571,7 +571,6 @@ TurntableCalibration CalibrateTurntable(const CameraIntrinsics& camera, const st
     result.plane_reports.push_back(rep);
   }
 
-  const AxisFit fit = AxisFromPoses(single_poses, board, options);
   result.axis_trace_planarity_rms_mm = fit.planarity_rms_mm;
   result.axis_circle_rms_mm = fit.circle_rms_mm;
   result.axis_centre_spread_mm = fit.centre_spread_mm;
