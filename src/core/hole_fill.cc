@@ -13,7 +13,7 @@
 namespace lasersnap {
 
 void HoleFillOptions::Check() const {
-  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0)) {
+  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) || !(max_row_mismatch_px > 0)) {
     ThrowUsage("hole filling limits must be positive");
   }
 }
@@ -62,16 +62,25 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       // has too few samples.
       cv::Vec3d ma = pb - pa, mb = pb - pa;
       constexpr size_t kBaseline = 8;
+      // The row where each side's course (its image slope over the baseline) meets the other end.
+      double row_mismatch = 0.0;
       if (k >= kBaseline) {
         const Sample3D& a0 = *pts[k - kBaseline];
         const double d0 = a.pixel[0] - a0.pixel[0];
-        if (d0 > 0 && d0 <= 1.5 * kBaseline * step) ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
+        if (d0 > 0 && d0 <= 1.5 * kBaseline * step) {
+          ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
+          row_mismatch = std::max(row_mismatch, std::abs(a.pixel[1] + (a.pixel[1] - a0.pixel[1]) * (du / d0) - b.pixel[1]));
+        }
       }
       if (k + 1 + kBaseline < pts.size()) {
         const Sample3D& b1 = *pts[k + 1 + kBaseline];
         const double d1 = b1.pixel[0] - b.pixel[0];
-        if (d1 > 0 && d1 <= 1.5 * kBaseline * step) mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
+        if (d1 > 0 && d1 <= 1.5 * kBaseline * step) {
+          mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
+          row_mismatch = std::max(row_mismatch, std::abs(b.pixel[1] - (b1.pixel[1] - b.pixel[1]) * (du / d1) - a.pixel[1]));
+        }
       }
+      if (row_mismatch > options.max_row_mismatch_px + 0.04 * du) continue;
       for (double u = a.pixel[0] + step; u < b.pixel[0] - 0.5 * step; u += step) {
         const double t = (u - a.pixel[0]) / du;
         new_points.push_back(cv::Point3d(Hermite(pa, ma, pb, mb, t)));

@@ -107,13 +107,13 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.004, 0.86, 0.995, false}},
-      {"pot/realistic", {0.45, 0.009, 0.88, 0.994, false}},
-      {"head/realistic", {0.45, 0.22, 0.90, 0.82, false}},
+      {"pot/realistic", {0.4, 0.005, 0.88, 0.994, false}},
+      {"head/realistic", {0.4, 0.12, 0.90, 0.90, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.26, 0.70, 0.80, false}},
+      {"head/harsh", {1.0, 0.23, 0.70, 0.80, false}},
   };
   return bounds;
 }

@@ -160,6 +160,11 @@ struct HoleFillOptions {
   double max_gap_px = 60.0;     // longest gap along a line that is bridged
   double max_gap_mm = 40.0;
   double max_depth_step_ratio = 0.06;  // gap ends whose depths differ more are not bridged
+  // Gap ends whose image rows disagree with the line's course on either side (extrapolated
+  // across the gap) by more than this plus 4 % of the gap length (the slope's noise) are not
+  // bridged: they are pieces of two laser lines that labelling gave one id, about one line
+  // spacing (8 px) apart, and filling would spread the error (measured on the pot's rim).
+  double max_row_mismatch_px = 2.0;
   void Check() const;
 };
 

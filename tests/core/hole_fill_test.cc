@@ -1,0 +1,61 @@
+// Hole filling (paper 4.3.1) alone: a gap in one line is bridged along the line, pieces of two
+// different lines that share an id are not, and the user can turn filling off.
+#include <gtest/gtest.h>
+
+#include "lasersnap/core/raster_geometry.h"
+#include "lasersnap/core/reconstruction.h"
+
+namespace lasersnap {
+namespace {
+
+// Samples of one line on a flat wall at 450 mm, every 2nd column of [u0, u1), at image row v.
+void AddLine(std::vector<Sample3D>& out, const Rig& rig, int u0, int u1, double v, int id) {
+  const double fx = rig.camera.camera_matrix(0, 0), cx = rig.camera.camera_matrix(0, 2);
+  const double fy = rig.camera.camera_matrix(1, 1), cy = rig.camera.camera_matrix(1, 2);
+  for (int u = u0; u < u1; u += 2) {
+    const double z = 450.0;
+    Sample3D s;
+    s.point_in_cam_mm = cv::Vec3f(static_cast<float>((u - cx) / fx * z), static_cast<float>((v - cy) / fy * z), 450.f);
+    s.pixel = cv::Vec2f(static_cast<float>(u), static_cast<float>(v));
+    s.line_id = id;
+    out.push_back(s);
+  }
+}
+
+TEST(HoleFill, BridgesAGapAlongItsLine) {
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 200, 150.0, 5);
+  AddLine(samples, rig, 240, 340, 150.0, 5);  // a 40 px gap (198 -> 240)
+  const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{});
+  ASSERT_EQ(filled.size(), 20u);  // 200, 202, ..., 238
+  for (const Sample3D& s : filled) {
+    EXPECT_TRUE(s.filled);
+    EXPECT_EQ(s.line_id, 5);
+    EXPECT_NEAR(s.pixel[1], 150.0, 0.01);  // on the line's row, projected from 3D
+    EXPECT_NEAR(s.point_in_cam_mm[2], 450.0, 1e-3);
+    EXPECT_GT(s.pixel[0], 197.f);
+    EXPECT_LT(s.pixel[0], 241.f);
+  }
+  HoleFillOptions off;
+  off.enabled = false;
+  EXPECT_TRUE(FillHoles(samples, rig, off).empty());
+}
+
+TEST(HoleFill, DoesNotJoinTwoLinesThatShareAnId) {
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 200, 150.0, 5);
+  AddLine(samples, rig, 240, 340, 158.0, 5);  // the next line down, mislabelled as 5
+  EXPECT_TRUE(FillHoles(samples, rig, HoleFillOptions{}).empty());
+  // A gentle slope that continues across the gap is still one line.
+  std::vector<Sample3D> sloped;
+  for (int u = 100; u < 340; u += 2) {
+    if (u >= 200 && u < 240) continue;
+    AddLine(sloped, rig, u, u + 1, 150.0 + 0.1 * (u - 100), 5);
+  }
+  EXPECT_EQ(FillHoles(sloped, rig, HoleFillOptions{}).size(), 20u);
+}
+
+}  // namespace
+}  // namespace lasersnap
