@@ -606,25 +606,17 @@ void TurntablePanel::UpdateState() {
   run_->setEnabled(!busy && (hardware || folder_.num_frames > 0));
   cancel_->setEnabled(busy);
   source_tabs_->setEnabled(!busy);
-  split_column_->setVisible(!folder_.per_laser_folders);
-  split_column_->setEnabled(!busy && lasers_->currentData().toInt() == 2);
-  roi_radius_->setEnabled(roi_->isChecked());
-  roi_min_height_->setEnabled(roi_->isChecked());
   camera_device_->setEnabled(camera_->currentData().toString() != QLatin1String("sim"));
-  for (QWidget* w : std::initializer_list<QWidget*>{lasers_, surface_, flat_base_, threshold_, stride_, roi_,
-                                                    roi_radius_, roi_min_height_, undistort_}) {
-    if (busy) w->setEnabled(false);
+  // The options are fixed while a scan runs; the hardware tab says itself which lasers it
+  // captures; the split column matters for two lines in one frame only.
+  for (QWidget* w : std::initializer_list<QWidget*>{surface_, flat_base_, threshold_, stride_, roi_, undistort_}) {
+    w->setEnabled(!busy);
   }
-  if (!busy) {
-    for (QWidget* w : std::initializer_list<QWidget*>{lasers_, surface_, flat_base_, threshold_, stride_, roi_,
-                                                      undistort_}) {
-      w->setEnabled(true);
-    }
-    roi_radius_->setEnabled(roi_->isChecked());
-    roi_min_height_->setEnabled(roi_->isChecked());
-    lasers_->setEnabled(!hardware);  // the hardware tab says which lasers it captures
-    split_column_->setEnabled(!hardware && lasers_->currentData().toInt() == 2);
-  }
+  roi_radius_->setEnabled(!busy && roi_->isChecked());
+  roi_min_height_->setEnabled(!busy && roi_->isChecked());
+  lasers_->setEnabled(!busy && !hardware);
+  split_column_->setVisible(!folder_.per_laser_folders);
+  split_column_->setEnabled(!busy && !hardware && lasers_->currentData().toInt() == 2);
 }
 
 turntable::ScanOptions TurntablePanel::CurrentOptions() const {

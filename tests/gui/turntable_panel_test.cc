@@ -232,8 +232,11 @@ class TurntablePanelTest : public QObject {
     QTest::mouseClick(panel()->run_button(), Qt::LeftButton);  // the real button
     QVERIFY(panel()->IsBusy());  // the click returned at once: the work is on the worker
     QVERIFY(panel()->cancel_button()->isEnabled());
+    QVERIFY(!panel()->run_button()->isEnabled());
+    QVERIFY(!panel()->findChild<QComboBox*>(QStringLiteral("turntableSurface"))->isEnabled());
     const TurntableOutcome outcome = WaitForScan(done);
     disconnect(conn);
+    QVERIFY(panel()->findChild<QComboBox*>(QStringLiteral("turntableSurface"))->isEnabled());
     qInfo("GUI turntable scan finished %.0f ms after the click (job %.0f ms)", MsSince(t0), outcome.elapsed_ms);
     QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
     QVERIFY(!outcome.cancelled);
