@@ -1,7 +1,6 @@
 #include "turntable_job.h"
 
 #include <QtConcurrent/QtConcurrentRun>
-
 #include <algorithm>
 #include <chrono>
 #include <exception>
@@ -96,8 +95,9 @@ void RunHardwareCapture(TurntableJobRequest& request, ProgressSink* sink, double
   std::unique_ptr<hw::Camera> camera;
   if (hw_request.camera == "sim") {
     if (!table) {
-      ThrowUsage("the simulated camera renders the simulated table: set the board's port to "
-                 "'sim', or choose a real camera");
+      ThrowUsage(
+          "the simulated camera renders the simulated table: set the board's port to "
+          "'sim', or choose a real camera");
     }
     hw::SimTurntableCamera sim_camera = hw::MakeSimTurntableCamera(
         table, hw_request.frames_per_turn, hw_request.image_size, hw_request.sim_imaging);
@@ -111,8 +111,9 @@ void RunHardwareCapture(TurntableJobRequest& request, ProgressSink* sink, double
     camera = hw::OpenCamera(hw_request.camera, open);
   }
   if (!rig) {
-    ThrowUsage("a real camera needs the scanner's rig file (laser planes and turntable axis, "
-               "from 'lasersnap calibrate-turntable')");
+    ThrowUsage(
+        "a real camera needs the scanner's rig file (laser planes and turntable axis, "
+        "from 'lasersnap calibrate-turntable')");
   }
   std::unique_ptr<hw::TurntableBoard> board =
       hw::OpenTurntableBoard(hw_request.board, port, hw_request.board_options);
@@ -153,7 +154,8 @@ void RunHardwareCapture(TurntableJobRequest& request, ProgressSink* sink, double
 }
 
 TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiProgressSink>& sink,
-                        int job_id, const std::function<void(std::shared_ptr<const Mesh>)>& on_cloud) {
+                        int job_id,
+                        const std::function<void(std::shared_ptr<const Mesh>)>& on_cloud) {
   TurntableOutcome outcome;
   outcome.job_id = job_id;
   const auto start = Clock::now();
@@ -165,8 +167,9 @@ TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiPr
     }
     if (request.sets.empty()) ThrowUsage("no frames to process");
     if (!request.rig.turntable) {
-      ThrowBadInput("the rig has no 'turntable' section (axis); run 'lasersnap "
-                    "calibrate-turntable' or 'lasersnap import-fabscan' first");
+      ThrowBadInput(
+          "the rig has no 'turntable' section (axis); run 'lasersnap "
+          "calibrate-turntable' or 'lasersnap import-fabscan' first");
     }
     // Frames -> points per set (each in its share of the progress), merged into one cloud.
     const double points_end = begin + 0.6 * (1.0 - begin);
@@ -179,9 +182,8 @@ TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiPr
       o.points_only = true;
       ScaledSink set_sink(sink.get(), begin + (points_end - begin) * i / num_sets,
                           begin + (points_end - begin) * (i + 1) / num_sets);
-      turntable::ScanResult r = turntable::ScanFromFiles(request.sets[i].frames,
-                                                         request.color_frames, request.rig, o,
-                                                         &set_sink);
+      turntable::ScanResult r = turntable::ScanFromFiles(
+          request.sets[i].frames, request.color_frames, request.rig, o, &set_sink);
       outcome.frames_used += r.frames_used;
       for (const auto& stage : r.stage_ms) outcome.stage_ms.push_back(stage);
       if (num_sets == 1) {
@@ -217,8 +219,8 @@ TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiPr
       surface.base.up_in_object = turntable::TableUp(*request.rig.turntable);
       surface.base.axis_point_in_object_mm = request.rig.turntable->axis_point_in_cam_mm;
     }
-    auto mesh = std::make_shared<Mesh>(
-        turntable::ReconstructSurface(cloud, surface, &outcome.stage_ms));
+    auto mesh =
+        std::make_shared<Mesh>(turntable::ReconstructSurface(cloud, surface, &outcome.stage_ms));
     if (!real_colors) mesh->colors_rgb.clear();
     CheckCancel(sink.get());
     const auto t0 = Clock::now();
@@ -270,15 +272,15 @@ bool TurntableJob::Start(TurntableJobRequest request) {
   const int generation = ++generation_;
   // Progress and the cloud are posted to this object's (GUI) thread; the generation number
   // drops late deliveries of an earlier job.
-  sink_ = std::make_shared<GuiProgressSink>([this, generation](double fraction,
-                                                               const QString& stage) {
-    QMetaObject::invokeMethod(
-        this,
-        [this, generation, fraction, stage]() {
-          if (generation == generation_ && running_) emit progressChanged(fraction, stage);
-        },
-        Qt::QueuedConnection);
-  });
+  sink_ =
+      std::make_shared<GuiProgressSink>([this, generation](double fraction, const QString& stage) {
+        QMetaObject::invokeMethod(
+            this,
+            [this, generation, fraction, stage]() {
+              if (generation == generation_ && running_) emit progressChanged(fraction, stage);
+            },
+            Qt::QueuedConnection);
+      });
   std::weak_ptr<GuiProgressSink> weak_sink = sink_;
   auto on_cloud = [this, generation, weak_sink](std::shared_ptr<const Mesh> cloud) {
     QMetaObject::invokeMethod(
@@ -292,8 +294,8 @@ bool TurntableJob::Start(TurntableJobRequest request) {
         Qt::QueuedConnection);
   };
   auto sink = sink_;
-  watcher_.setFuture(QtConcurrent::run(
-      [request = std::move(request), sink, generation, on_cloud]() mutable {
+  watcher_.setFuture(
+      QtConcurrent::run([request = std::move(request), sink, generation, on_cloud]() mutable {
         return RunJob(std::move(request), sink, generation, on_cloud);
       }));
   return true;

@@ -12,15 +12,13 @@
 #include <QFutureWatcher>
 #include <QObject>
 #include <QString>
-
 #include <filesystem>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "gui_progress.h"
 #include "lasersnap/core/mesh.h"
@@ -46,9 +44,9 @@ struct TurntableHardwareRequest {
   std::string camera_device;        // webcam device or gphoto2 port
   cv::Size image_size{640, 480};    // sim / webcam
   std::string sim_imaging = "realistic";
-  std::optional<Rig> rig;           // required with a real camera; sim: the virtual turntable's
+  std::optional<Rig> rig;  // required with a real camera; sim: the virtual turntable's
   hw::BoardOptions board_options;
-  hw::PtyFaults sim_faults;         // simulated board only (tests)
+  hw::PtyFaults sim_faults;  // simulated board only (tests)
   int frames_per_turn = 120;
   std::vector<int> lasers{0};
   bool color_frames = true;
@@ -67,8 +65,8 @@ struct TurntableJobRequest {
 struct TurntableOutcome {
   int job_id = 0;
   bool cancelled = false;
-  QString error;      // Error::what() when it failed
-  int exit_code = 0;  // ExitCode of SPEC section 4
+  QString error;                      // Error::what() when it failed
+  int exit_code = 0;                  // ExitCode of SPEC section 4
   std::shared_ptr<const Mesh> cloud;  // merged cloud as a vertices-only mesh (null on failure)
   std::shared_ptr<const Mesh> mesh;   // watertight surface (null unless the job succeeded)
   turntable::TopologyReport topology;

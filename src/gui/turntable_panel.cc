@@ -19,7 +19,6 @@
 #include <QSpinBox>
 #include <QTabWidget>
 #include <QVBoxLayout>
-
 #include <algorithm>
 #include <exception>
 
@@ -101,7 +100,8 @@ TurntableFolder DetectTurntableFolder(const QString& folder) {
     f.laser_dirs[0] = dir.absolutePath();
     f.num_frames = CountFrames(f.laser_dirs[0]);
     const QString parent = QFileInfo(dir.absolutePath()).absolutePath();
-    for (const QString& c : {dir.filePath(QStringLiteral("color")), QDir(parent).filePath(QStringLiteral("color"))}) {
+    for (const QString& c :
+         {dir.filePath(QStringLiteral("color")), QDir(parent).filePath(QStringLiteral("color"))}) {
       if (QFileInfo(c).absoluteFilePath() != dir.absolutePath() && CountFrames(c) == f.num_frames &&
           f.num_frames > 0) {
         f.color_dir = QFileInfo(c).absoluteFilePath();
@@ -120,8 +120,8 @@ TurntableFolder DetectTurntableFolder(const QString& folder) {
     }
   }
   for (const QString& d : rig_dirs) {
-    const QFileInfoList rigs = QDir(d).entryInfoList({QStringLiteral("*rig*.yml"), QStringLiteral("*rig*.yaml")},
-                                                     QDir::Files, QDir::Name);
+    const QFileInfoList rigs = QDir(d).entryInfoList(
+        {QStringLiteral("*rig*.yml"), QStringLiteral("*rig*.yaml")}, QDir::Files, QDir::Name);
     if (!rigs.isEmpty()) {
       f.rig_path = rigs.first().absoluteFilePath();
       return f;
@@ -131,8 +131,8 @@ TurntableFolder DetectTurntableFolder(const QString& folder) {
   for (const QString& d : {QDir::current().filePath(QStringLiteral("calibration")),
                            QDir(app_dir).filePath(QStringLiteral("calibration")),
                            QDir(app_dir).filePath(QStringLiteral("../calibration"))}) {
-    for (const QFileInfo& r : QDir(d).entryInfoList({QStringLiteral("*.yml"), QStringLiteral("*.yaml")},
-                                                   QDir::Files, QDir::Name)) {
+    for (const QFileInfo& r : QDir(d).entryInfoList(
+             {QStringLiteral("*.yml"), QStringLiteral("*.yaml")}, QDir::Files, QDir::Name)) {
       if (RigHasTurntable(r.absoluteFilePath())) {
         f.rig_path = r.absoluteFilePath();
         return f;
@@ -147,11 +147,10 @@ TurntableFolder DetectTurntableFolder(const QString& folder) {
 TurntablePanel::TurntablePanel(QWidget* parent) : QWidget(parent) {
   job_ = new TurntableJob(this);
   connect(job_, &TurntableJob::progressChanged, this, &TurntablePanel::OnProgress);
-  connect(job_, &TurntableJob::cloudReady, this,
-          [this](int, std::shared_ptr<const Mesh> cloud) {
-            summary_->setText(tr("Merged cloud: <b>%1</b> points. Meshing...").arg(cloud->NumVertices()));
-            emit cloudReady(cloud);
-          });
+  connect(job_, &TurntableJob::cloudReady, this, [this](int, std::shared_ptr<const Mesh> cloud) {
+    summary_->setText(tr("Merged cloud: <b>%1</b> points. Meshing...").arg(cloud->NumVertices()));
+    emit cloudReady(cloud);
+  });
   connect(job_, &TurntableJob::finished, this, &TurntablePanel::OnFinished);
 
   auto* layout = new QVBoxLayout(this);
@@ -178,7 +177,8 @@ TurntablePanel::TurntablePanel(QWidget* parent) : QWidget(parent) {
   progress_->setTextVisible(true);
   progress_->setFormat(tr("Idle"));
   layout->addWidget(progress_);
-  summary_ = new QLabel(tr("Choose a folder of turntable frames, or scan with the hardware."), this);
+  summary_ =
+      new QLabel(tr("Choose a folder of turntable frames, or scan with the hardware."), this);
   summary_->setObjectName(QStringLiteral("turntableSummary"));
   summary_->setWordWrap(true);
   summary_->setTextFormat(Qt::RichText);
@@ -210,14 +210,17 @@ QWidget* TurntablePanel::BuildFramesTab() {
   frames_edit_ = new QLineEdit(page);
   frames_edit_->setObjectName(QStringLiteral("turntableFrames"));
   frames_edit_->setPlaceholderText(tr("folder of laser frames, or a scan folder"));
-  frames_edit_->setToolTip(tr("Laser frames in file-name order (frame k taken after k table steps), "
-                              "or a folder written by a hardware scan (frames/laser0, frames/color, rig.yml)"));
+  frames_edit_->setToolTip(
+      tr("Laser frames in file-name order (frame k taken after k table steps), "
+         "or a folder written by a hardware scan (frames/laser0, frames/color, rig.yml)"));
   form->addRow(tr("Frames"), BrowseRow(frames_edit_, &browse, page));
   connect(browse, &QPushButton::clicked, this, [this]() {
     GuiSettings settings;
-    const QString start = frames_edit_->text().isEmpty() ? settings.last_folder(QStringLiteral("turntable"))
-                                                         : frames_edit_->text();
-    const QString dir = QFileDialog::getExistingDirectory(this, tr("Folder of Turntable Frames"), start);
+    const QString start = frames_edit_->text().isEmpty()
+                              ? settings.last_folder(QStringLiteral("turntable"))
+                              : frames_edit_->text();
+    const QString dir =
+        QFileDialog::getExistingDirectory(this, tr("Folder of Turntable Frames"), start);
     if (!dir.isEmpty()) SetFramesFolder(dir);
   });
   connect(frames_edit_, &QLineEdit::editingFinished, this, [this]() {
@@ -241,14 +244,16 @@ QWidget* TurntablePanel::BuildFramesTab() {
   rig_edit_ = new QLineEdit(page);
   rig_edit_->setObjectName(QStringLiteral("turntableRig"));
   rig_edit_->setPlaceholderText(tr("rig.yml with laser plane(s) and turntable axis"));
-  rig_edit_->setToolTip(tr("From 'lasersnap calibrate-turntable' or 'lasersnap import-fabscan'; "
-                           "found next to the frames or in calibration/"));
+  rig_edit_->setToolTip(
+      tr("From 'lasersnap calibrate-turntable' or 'lasersnap import-fabscan'; "
+         "found next to the frames or in calibration/"));
   form->addRow(tr("Rig"), BrowseRow(rig_edit_, &browse, page));
   connect(browse, &QPushButton::clicked, this, [this]() {
     GuiSettings settings;
     const QString path = QFileDialog::getOpenFileName(
         this, tr("Turntable Rig File"),
-        rig_edit_->text().isEmpty() ? settings.last_folder(QStringLiteral("rig")) : rig_edit_->text(),
+        rig_edit_->text().isEmpty() ? settings.last_folder(QStringLiteral("rig"))
+                                    : rig_edit_->text(),
         tr("Rig files (*.yml *.yaml)"));
     if (!path.isEmpty()) SetRigPath(path);
   });
@@ -280,8 +285,9 @@ QWidget* TurntablePanel::BuildHardwareTab() {
   form->addRow(tr("Board"), board_);
   port_ = new QLineEdit(QStringLiteral("sim"), page);
   port_->setObjectName(QStringLiteral("turntablePort"));
-  port_->setToolTip(tr("Serial port of the board (/dev/ttyUSB0, /dev/ttyACM0), or 'sim' for a "
-                       "simulated board on a pseudo-terminal"));
+  port_->setToolTip(
+      tr("Serial port of the board (/dev/ttyUSB0, /dev/ttyACM0), or 'sim' for a "
+         "simulated board on a pseudo-terminal"));
   form->addRow(tr("Port"), port_);
   camera_ = new QComboBox(page);
   camera_->setObjectName(QStringLiteral("turntableCamera"));
@@ -291,7 +297,8 @@ QWidget* TurntablePanel::BuildHardwareTab() {
   camera_device_ = new QLineEdit(page);
   camera_device_->setObjectName(QStringLiteral("turntableCameraDevice"));
   camera_device_->setPlaceholderText(tr("device"));
-  camera_device_->setToolTip(tr("Webcam device (/dev/video0) or gphoto2 port; empty: the first found"));
+  camera_device_->setToolTip(
+      tr("Webcam device (/dev/video0) or gphoto2 port; empty: the first found"));
   auto* camera_row = new QHBoxLayout;
   camera_row->addWidget(camera_, 2);
   camera_row->addWidget(camera_device_, 1);
@@ -329,8 +336,9 @@ QWidget* TurntablePanel::BuildHardwareTab() {
   hw_rig_edit_ = new QLineEdit(page);
   hw_rig_edit_->setObjectName(QStringLiteral("turntableHwRig"));
   hw_rig_edit_->setPlaceholderText(tr("simulated camera: its own rig"));
-  hw_rig_edit_->setToolTip(tr("The scanner's rig (laser planes, axis) from calibrate-turntable; "
-                              "required with a real camera"));
+  hw_rig_edit_->setToolTip(
+      tr("The scanner's rig (laser planes, axis) from calibrate-turntable; "
+         "required with a real camera"));
   QPushButton* browse = nullptr;
   form->addRow(tr("Rig"), BrowseRow(hw_rig_edit_, &browse, page));
   connect(browse, &QPushButton::clicked, this, [this]() {
@@ -345,10 +353,12 @@ QWidget* TurntablePanel::BuildHardwareTab() {
   hw_output_->setToolTip(tr("Each scan goes to a new scan_<date>_<time> folder in here"));
   form->addRow(tr("Save in"), BrowseRow(hw_output_, &browse, page));
   connect(browse, &QPushButton::clicked, this, [this]() {
-    const QString dir = QFileDialog::getExistingDirectory(this, tr("Save Scans In"), hw_output_->text());
+    const QString dir =
+        QFileDialog::getExistingDirectory(this, tr("Save Scans In"), hw_output_->text());
     if (!dir.isEmpty()) hw_output_->setText(dir);
   });
-  connect(camera_, qOverload<int>(&QComboBox::currentIndexChanged), this, [this]() { UpdateState(); });
+  connect(camera_, qOverload<int>(&QComboBox::currentIndexChanged), this,
+          [this]() { UpdateState(); });
   return page;
 }
 
@@ -363,7 +373,8 @@ QWidget* TurntablePanel::BuildOptions() {
   split_column_->setRange(1, 20000);
   split_column_->setValue(320);
   split_column_->setPrefix(tr("split u = "));
-  split_column_->setToolTip(tr("Frames that show both lines: laser 0 right of this column, laser 1 left"));
+  split_column_->setToolTip(
+      tr("Frames that show both lines: laser 0 right of this column, laser 1 left"));
   auto* lasers_row = new QHBoxLayout;
   lasers_row->addWidget(lasers_, 1);
   lasers_row->addWidget(split_column_);
@@ -372,11 +383,13 @@ QWidget* TurntablePanel::BuildOptions() {
   surface_->setObjectName(QStringLiteral("turntableSurface"));
   surface_->addItem(tr("Alpha wrap (watertight)"), QStringLiteral("alpha-wrap"));
   surface_->addItem(tr("Poisson"), QStringLiteral("poisson"));
-  surface_->setToolTip(tr("CGAL surface: alpha wrapping is watertight by construction and "
-                          "measured closer and faster; Poisson is smoother"));
+  surface_->setToolTip(
+      tr("CGAL surface: alpha wrapping is watertight by construction and "
+         "measured closer and faster; Poisson is smoother"));
   flat_base_ = new QCheckBox(tr("Flat base"), box);
   flat_base_->setObjectName(QStringLiteral("turntableFlatBase"));
-  flat_base_->setToolTip(tr("Close the bottom with a flat base on the table plane so the print stands"));
+  flat_base_->setToolTip(
+      tr("Close the bottom with a flat base on the table plane so the print stands"));
   auto* surface_row = new QHBoxLayout;
   surface_row->addWidget(surface_, 1);
   surface_row->addWidget(flat_base_);
@@ -415,7 +428,8 @@ QWidget* TurntablePanel::BuildOptions() {
   roi_min_height_->setValue(2.0);
   roi_min_height_->setPrefix(tr("h > "));
   roi_min_height_->setSuffix(tr(" mm"));
-  roi_min_height_->setToolTip(tr("Height above the table below which points are dropped (the table itself)"));
+  roi_min_height_->setToolTip(
+      tr("Height above the table below which points are dropped (the table itself)"));
   auto* roi_row = new QHBoxLayout;
   roi_row->addWidget(roi_);
   roi_row->addWidget(roi_radius_, 1);
@@ -426,7 +440,8 @@ QWidget* TurntablePanel::BuildOptions() {
   undistort_->setChecked(true);
   undistort_->setToolTip(tr("Off to process like FabScanPi's own pipeline"));
   form->addRow(QString(), undistort_);
-  connect(lasers_, qOverload<int>(&QComboBox::currentIndexChanged), this, [this]() { UpdateState(); });
+  connect(lasers_, qOverload<int>(&QComboBox::currentIndexChanged), this,
+          [this]() { UpdateState(); });
   connect(roi_, &QCheckBox::toggled, this, [this]() { UpdateState(); });
   UpdateLaserChoices();
   return box;
@@ -438,7 +453,8 @@ void TurntablePanel::LoadSettings() {
   loading_ = true;
   QSettings s{QString::fromLatin1(kOrganization), QString::fromLatin1(kApplication)};
   s.beginGroup(QStringLiteral("turntable"));
-  surface_->setCurrentIndex(std::max(0, surface_->findData(s.value(QStringLiteral("surface"), "alpha-wrap"))));
+  surface_->setCurrentIndex(
+      std::max(0, surface_->findData(s.value(QStringLiteral("surface"), "alpha-wrap"))));
   flat_base_->setChecked(s.value(QStringLiteral("flat_base"), false).toBool());
   threshold_->setValue(s.value(QStringLiteral("threshold"), 30).toInt());
   stride_->setValue(s.value(QStringLiteral("stride"), 1).toInt());
@@ -446,14 +462,17 @@ void TurntablePanel::LoadSettings() {
   roi_radius_->setValue(s.value(QStringLiteral("roi_radius_mm"), 80.0).toDouble());
   roi_min_height_->setValue(s.value(QStringLiteral("roi_min_height_mm"), 2.0).toDouble());
   undistort_->setChecked(s.value(QStringLiteral("undistort"), true).toBool());
-  board_->setCurrentIndex(std::max(0, board_->findData(s.value(QStringLiteral("board"), "lasersnap"))));
+  board_->setCurrentIndex(
+      std::max(0, board_->findData(s.value(QStringLiteral("board"), "lasersnap"))));
   port_->setText(s.value(QStringLiteral("port"), QStringLiteral("sim")).toString());
-  camera_->setCurrentIndex(std::max(0, camera_->findData(s.value(QStringLiteral("camera"), "sim"))));
+  camera_->setCurrentIndex(
+      std::max(0, camera_->findData(s.value(QStringLiteral("camera"), "sim"))));
   camera_device_->setText(s.value(QStringLiteral("camera_device")).toString());
   frames_per_turn_->setValue(s.value(QStringLiteral("frames_per_turn"), 120).toInt());
   hw_lasers_->setCurrentIndex(std::clamp(s.value(QStringLiteral("hw_lasers"), 0).toInt(), 0, 2));
   hw_color_->setChecked(s.value(QStringLiteral("hw_color"), true).toBool());
-  const int size_index = image_size_->findData(s.value(QStringLiteral("image_size"), QSize(640, 480)).toSize());
+  const int size_index =
+      image_size_->findData(s.value(QStringLiteral("image_size"), QSize(640, 480)).toSize());
   if (size_index >= 0) image_size_->setCurrentIndex(size_index);
   hw_rig_edit_->setText(s.value(QStringLiteral("hw_rig")).toString());
   source_tabs_->setCurrentIndex(std::clamp(s.value(QStringLiteral("source_tab"), 0).toInt(), 0, 1));
@@ -532,10 +551,12 @@ bool TurntablePanel::SetFramesFolder(const QString& folder) {
                            .arg(folder_.num_frames)
                            .arg(!folder_.laser_dirs[0].isEmpty() && !folder_.laser_dirs[1].isEmpty()
                                     ? tr("laser0 + laser1")
-                                    : !folder_.laser_dirs[0].isEmpty() ? tr("laser0") : tr("laser1"))
+                                : !folder_.laser_dirs[0].isEmpty() ? tr("laser0")
+                                                                   : tr("laser1"))
                      : tr("Found <b>%1 frames</b>").arg(folder_.num_frames);
   what += folder_.color_dir.isEmpty() ? tr(", no colour frames") : tr(", colour frames");
-  what += folder_.rig_path.isEmpty() ? tr(", no rig found") : tr(", rig %1").arg(QFileInfo(folder_.rig_path).fileName());
+  what += folder_.rig_path.isEmpty() ? tr(", no rig found")
+                                     : tr(", rig %1").arg(QFileInfo(folder_.rig_path).fileName());
   found_label_->setText(what);
   if (!loading_) SaveSettings();
   UpdateState();
@@ -564,7 +585,9 @@ void TurntablePanel::SetHardware(const QString& board, const QString& port, cons
   const int c = camera_->findData(camera);
   if (c >= 0) camera_->setCurrentIndex(c);
 }
-void TurntablePanel::SetHardwareFrames(int frames_per_turn) { frames_per_turn_->setValue(frames_per_turn); }
+void TurntablePanel::SetHardwareFrames(int frames_per_turn) {
+  frames_per_turn_->setValue(frames_per_turn);
+}
 void TurntablePanel::SetHardwareLasers(TurntableLasers lasers) {
   hw_lasers_->setCurrentIndex(static_cast<int>(lasers));
 }
@@ -609,7 +632,8 @@ void TurntablePanel::UpdateState() {
   camera_device_->setEnabled(camera_->currentData().toString() != QLatin1String("sim"));
   // The options are fixed while a scan runs; the hardware tab says itself which lasers it
   // captures; the split column matters for two lines in one frame only.
-  for (QWidget* w : std::initializer_list<QWidget*>{surface_, flat_base_, threshold_, stride_, roi_, undistort_}) {
+  for (QWidget* w : std::initializer_list<QWidget*>{surface_, flat_base_, threshold_, stride_, roi_,
+                                                    undistort_}) {
     w->setEnabled(!busy);
   }
   roi_radius_->setEnabled(!busy && roi_->isChecked());
@@ -644,23 +668,27 @@ bool TurntablePanel::StartProcessing() {
     if (!SetFramesFolder(frames)) return false;
   }
   if (folder_.num_frames == 0) {
-    Fail(tr("No turntable frames"), frames.isEmpty() ? tr("Choose the folder of laser frames first.")
-                                                     : tr("%1 holds no frames.").arg(QDir::toNativeSeparators(frames)));
+    Fail(tr("No turntable frames"),
+         frames.isEmpty() ? tr("Choose the folder of laser frames first.")
+                          : tr("%1 holds no frames.").arg(QDir::toNativeSeparators(frames)));
     return false;
   }
   TurntableJobRequest request;
   try {
     const QString rig_path = rig_edit_->text().trimmed();
     if (rig_path.isEmpty()) {
-      ThrowUsage("no rig file: choose the rig.yml of the scanner (laser planes and turntable axis; "
-                 "from 'lasersnap calibrate-turntable' or 'lasersnap import-fabscan')");
+      ThrowUsage(
+          "no rig file: choose the rig.yml of the scanner (laser planes and turntable axis; "
+          "from 'lasersnap calibrate-turntable' or 'lasersnap import-fabscan')");
     }
     request.rig = ReadRigFile(QStringToPath(rig_path));
     if (!request.rig.turntable) {
-      ThrowBadInput(QStringToPath(rig_path) + ": rig has no 'turntable' section; run 'lasersnap "
+      ThrowBadInput(QStringToPath(rig_path) +
+                    ": rig has no 'turntable' section; run 'lasersnap "
                     "calibrate-turntable' or 'lasersnap import-fabscan' first");
     }
-    if (request.rig.laser_planes.empty()) ThrowBadInput(QStringToPath(rig_path) + ": rig has no laser_plane(s)");
+    if (request.rig.laser_planes.empty())
+      ThrowBadInput(QStringToPath(rig_path) + ": rig has no laser_plane(s)");
     request.options = CurrentOptions();
     const int lasers = lasers_->currentData().toInt();
     if (folder_.per_laser_folders) {
@@ -684,14 +712,16 @@ bool TurntablePanel::StartProcessing() {
       request.sets.push_back(std::move(set));
     }
     const QString color = color_edit_->text().trimmed();
-    if (!color.isEmpty()) request.color_frames = turntable::ListFrameFiles(QStringToPath(color), "colour frames");
+    if (!color.isEmpty())
+      request.color_frames = turntable::ListFrameFiles(QStringToPath(color), "colour frames");
     for (const TurntableFrameSet& set : request.sets) {
       turntable::ScanOptions o = request.options;
       o.lasers = set.lasers;
       o.Check();
       for (const turntable::LaserView& view : set.lasers) {
         if (view.laser_index >= static_cast<int>(request.rig.laser_planes.size())) {
-          ThrowUsage("laser " + std::to_string(view.laser_index) + " is out of range: the rig has " +
+          ThrowUsage("laser " + std::to_string(view.laser_index) +
+                     " is out of range: the rig has " +
                      std::to_string(request.rig.laser_planes.size()) + " laser plane(s)");
         }
       }
@@ -730,13 +760,14 @@ bool TurntablePanel::StartHardwareScan() {
     h.sim_faults = sim_faults_;
     h.board_options.reply_timeout_ms = reply_timeout_ms_;
     if (h.port == "sim") h.board_options.speed_deg_s = 360.0;  // nothing to wait for
-    if (h.port.empty()) ThrowUsage("the board's serial port is empty: give /dev/ttyUSB0 (or similar), or 'sim'");
+    if (h.port.empty())
+      ThrowUsage("the board's serial port is empty: give /dev/ttyUSB0 (or similar), or 'sim'");
     const QString rig = hw_rig_edit_->text().trimmed();
     if (!rig.isEmpty()) h.rig = ReadRigFile(QStringToPath(rig));
     const QString out = hw_output_->text().trimmed();
     if (out.isEmpty()) ThrowUsage("choose the folder the scans are saved in");
-    const QString name = QStringLiteral("scan_") +
-                         QDateTime::currentDateTime().toString(QStringLiteral("yyyyMMdd_HHmmss_zzz"));
+    const QString name = QStringLiteral("scan_") + QDateTime::currentDateTime().toString(
+                                                       QStringLiteral("yyyyMMdd_HHmmss_zzz"));
     h.output_dir = QStringToPath(QDir(out).filePath(name));
     request.hardware = h;
     request.options = CurrentOptions();
@@ -790,8 +821,10 @@ void TurntablePanel::OnFinished(const TurntableOutcome& outcome) {
   } else if (!outcome.mesh) {
     progress_->setValue(0);
     progress_->setFormat(tr("Failed"));
-    summary_->setText(tr("<span style='color:#c02828'>%1</span>").arg(outcome.error.toHtmlEscaped()));
-    Fail(outcome.scan_dir.isEmpty() ? tr("Turntable scan failed") : tr("Hardware scan failed"), outcome.error);
+    summary_->setText(
+        tr("<span style='color:#c02828'>%1</span>").arg(outcome.error.toHtmlEscaped()));
+    Fail(outcome.scan_dir.isEmpty() ? tr("Turntable scan failed") : tr("Hardware scan failed"),
+         outcome.error);
   } else {
     mesh_ = outcome.mesh;
     progress_->setValue(1000);
@@ -820,21 +853,25 @@ QString TurntablePanel::SummaryHtml(const TurntableOutcome& o) const {
   }
   QString html;
   if (o.frames_captured > 0) html += tr("Captured <b>%1</b> steps.<br>").arg(o.frames_captured);
-  html += tr("<b>%1</b> frames &rarr; <b>%2</b> points &rarr; <b>%3</b> merged (%4 outliers removed)<br>")
+  html += tr("<b>%1</b> frames &rarr; <b>%2</b> points &rarr; <b>%3</b> merged (%4 outliers "
+             "removed)<br>")
               .arg(o.frames_used)
               .arg(o.num_points)
               .arg(o.cloud ? o.cloud->NumVertices() : 0)
               .arg(m.statistical_outliers + m.radius_outliers + m.plane_outliers);
   html += tr("Mesh: <b>%1</b> vertices, <b>%2</b> triangles<br>").arg(t.vertices).arg(t.faces);
-  html += t.Watertight()
-              ? tr("<span style='color:#1d7a2e'><b>Watertight</b></span> and manifold, &chi; = %1%2<br>")
-                    .arg(t.euler_characteristic)
-                    .arg(t.euler_characteristic == 2 ? tr(" (one closed surface)")
-                                                     : tr(" (handles: try more frames)"))
-              : tr("<span style='color:#c02828'><b>Open</b></span>: %1 boundary, %2 non-manifold edges<br>")
-                    .arg(t.boundary_edges)
-                    .arg(t.non_manifold_edges);
-  html += tr("<span style='color:#6a6a6a'>%1 ms: %2</span>").arg(total_ms, 0, 'f', 0).arg(timings.join(QStringLiteral(" &middot; ")));
+  html += t.Watertight() ? tr("<span style='color:#1d7a2e'><b>Watertight</b></span> and manifold, "
+                              "&chi; = %1%2<br>")
+                               .arg(t.euler_characteristic)
+                               .arg(t.euler_characteristic == 2 ? tr(" (one closed surface)")
+                                                                : tr(" (handles: try more frames)"))
+                         : tr("<span style='color:#c02828'><b>Open</b></span>: %1 boundary, %2 "
+                              "non-manifold edges<br>")
+                               .arg(t.boundary_edges)
+                               .arg(t.non_manifold_edges);
+  html += tr("<span style='color:#6a6a6a'>%1 ms: %2</span>")
+              .arg(total_ms, 0, 'f', 0)
+              .arg(timings.join(QStringLiteral(" &middot; ")));
   return html;
 }
 

@@ -10,7 +10,6 @@
 #include <QSize>
 #include <QString>
 #include <QWidget>
-
 #include <memory>
 #include <optional>
 
@@ -39,9 +38,9 @@ enum class TurntableLasers { kLaser0 = 0, kLaser1 = 1, kBoth = 2 };
 struct TurntableFolder {
   QString laser_dirs[2];  // per-laser folders; a plain frames folder is laser_dirs[0] only
   bool per_laser_folders = false;
-  QString color_dir;      // laser-off frames, or empty
-  QString rig_path;       // default rig: next to the frames, or calibration/, or empty
-  int num_frames = 0;     // in laser_dirs[0] (or [1] when only that exists)
+  QString color_dir;   // laser-off frames, or empty
+  QString rig_path;    // default rig: next to the frames, or calibration/, or empty
+  int num_frames = 0;  // in laser_dirs[0] (or [1] when only that exists)
 };
 // Throws nothing; num_frames == 0 when the folder holds no frames.
 TurntableFolder DetectTurntableFolder(const QString& folder);

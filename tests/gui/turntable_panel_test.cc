@@ -6,17 +6,7 @@
 // PLY / OBJ through File > Export, shows library errors as dialogs, cancels, and runs a
 // "Scan with hardware" with the simulated board (on a pty) and the simulated camera,
 // including a board that stops answering.
-#include <QAction>
-#include <QComboBox>
-#include <QDockWidget>
-#include <QLabel>
-#include <QLineEdit>
-#include <QMessageBox>
-#include <QProgressBar>
-#include <QPushButton>
-#include <QSignalSpy>
-#include <QTabWidget>
-#include <QTest>
+#include "turntable_panel.h"
 
 #include <QVTKOpenGLNativeWidget.h>
 #include <vtkActor.h>
@@ -29,15 +19,25 @@
 #include <vtkRenderer.h>
 #include <vtkRendererCollection.h>
 
+#include <QAction>
+#include <QComboBox>
+#include <QDockWidget>
+#include <QLabel>
+#include <QLineEdit>
+#include <QMessageBox>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSignalSpy>
+#include <QTabWidget>
+#include <QTest>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <vector>
-
 #include <opencv2/imgcodecs.hpp>
+#include <vector>
 
 #include "gui_test_util.h"
 #include "image_convert.h"
@@ -47,7 +47,6 @@
 #include "lasersnap/turntable/scan.h"
 #include "lasersnap/turntable/surface.h"
 #include "main_window.h"
-#include "turntable_panel.h"
 
 namespace fs = std::filesystem;
 using namespace lasersnap;
@@ -68,7 +67,8 @@ size_t CountFiles(const fs::path& dir) {
 
 // What the viewport's mesh actor renders (the mapper's input), read through VTK itself.
 vtkPolyData* ShownPolyData(MeshViewport* viewport) {
-  vtkRenderer* renderer = viewport->vtk_widget()->renderWindow()->GetRenderers()->GetFirstRenderer();
+  vtkRenderer* renderer =
+      viewport->vtk_widget()->renderWindow()->GetRenderers()->GetFirstRenderer();
   vtkActorCollection* actors = renderer->GetActors();
   actors->InitTraversal();
   vtkActor* mesh_actor = actors->GetNextActor();  // added first; the silhouette comes second
@@ -80,7 +80,8 @@ vtkPolyData* ShownPolyData(MeshViewport* viewport) {
 // Fraction of pixels that differ by more than `tol` in any channel.
 double ImageDifference(const QImage& a, const QImage& b, int tol = 24) {
   if (a.size() != b.size() || a.isNull()) return 1.0;
-  const QImage x = a.convertToFormat(QImage::Format_RGB32), y = b.convertToFormat(QImage::Format_RGB32);
+  const QImage x = a.convertToFormat(QImage::Format_RGB32),
+               y = b.convertToFormat(QImage::Format_RGB32);
   long differ = 0;
   for (int r = 0; r < x.height(); ++r) {
     for (int c = 0; c < x.width(); ++c) {
@@ -149,7 +150,8 @@ class TurntablePanelTest : public QObject {
 
  private slots:
   void initTestCase() {
-    scratch_ = fs::temp_directory_path() / ("lasersnap_gui_turntable_" + std::to_string(::getpid()));
+    scratch_ =
+        fs::temp_directory_path() / ("lasersnap_gui_turntable_" + std::to_string(::getpid()));
     scan_dir_ = scratch_ / "vase";
     fs::create_directories(scan_dir_ / "frames");
     // A small virtual scan: 90 frames of 320x240 (4-degree steps), laser 0, realistic noise.
@@ -199,13 +201,18 @@ class TurntablePanelTest : public QObject {
 
   void findsTheRigNextToTheFrames() {
     QVERIFY(panel()->SetFramesFolder(QString::fromStdString((scan_dir_ / "frames").string())));
-    const TurntableFolder f = DetectTurntableFolder(QString::fromStdString((scan_dir_ / "frames").string()));
+    const TurntableFolder f =
+        DetectTurntableFolder(QString::fromStdString((scan_dir_ / "frames").string()));
     QCOMPARE(f.num_frames, kFrames);
     QVERIFY(!f.per_laser_folders);
     QVERIFY(f.color_dir.isEmpty());
-    QCOMPARE(QFileInfo(f.rig_path).canonicalFilePath(),
-             QFileInfo(QString::fromStdString((scan_dir_ / "rig.yml").string())).canonicalFilePath());
-    QVERIFY(panel()->findChild<QLabel*>(QStringLiteral("turntableFound"))->text().contains(QStringLiteral("%1 frames</b>").arg(kFrames)));
+    QCOMPARE(
+        QFileInfo(f.rig_path).canonicalFilePath(),
+        QFileInfo(QString::fromStdString((scan_dir_ / "rig.yml").string())).canonicalFilePath());
+    QVERIFY(panel()
+                ->findChild<QLabel*>(QStringLiteral("turntableFound"))
+                ->text()
+                .contains(QStringLiteral("%1 frames</b>").arg(kFrames)));
     QVERIFY(panel()->run_button()->isEnabled());
     QVERIFY(!panel()->cancel_button()->isEnabled());
   }
@@ -216,13 +223,14 @@ class TurntablePanelTest : public QObject {
     long long cloud_points = -1, cloud_cells = -1;
     size_t cloud_size = 0;
     QImage cloud_frame;
-    auto conn = connect(panel(), &TurntablePanel::cloudReady, this, [&](std::shared_ptr<const Mesh> cloud) {
-      cloud_size = cloud->NumVertices();
-      cloud_points = window_->viewport()->NumPoints();
-      cloud_cells = window_->viewport()->NumCells();
-      // Rendered now, without running the event loop (the mesh may be on its way).
-      cloud_frame = window_->viewport()->GrabFrame();
-    });
+    auto conn =
+        connect(panel(), &TurntablePanel::cloudReady, this, [&](std::shared_ptr<const Mesh> cloud) {
+          cloud_size = cloud->NumVertices();
+          cloud_points = window_->viewport()->NumPoints();
+          cloud_cells = window_->viewport()->NumCells();
+          // Rendered now, without running the event loop (the mesh may be on its way).
+          cloud_frame = window_->viewport()->GrabFrame();
+        });
     panel()->source_tabs()->setCurrentIndex(TurntablePanel::kFramesTab);
     window_->tabs()->setCurrentIndex(MainWindow::k3DTab);
     QTest::qWait(100);
@@ -237,7 +245,8 @@ class TurntablePanelTest : public QObject {
     const TurntableOutcome outcome = WaitForScan(done);
     disconnect(conn);
     QVERIFY(panel()->findChild<QComboBox*>(QStringLiteral("turntableSurface"))->isEnabled());
-    qInfo("GUI turntable scan finished %.0f ms after the click (job %.0f ms)", MsSince(t0), outcome.elapsed_ms);
+    qInfo("GUI turntable scan finished %.0f ms after the click (job %.0f ms)", MsSince(t0),
+          outcome.elapsed_ms);
     QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
     QVERIFY(!outcome.cancelled);
     QVERIFY(outcome.mesh);
@@ -249,15 +258,16 @@ class TurntablePanelTest : public QObject {
     QCOMPARE(cloud_cells, static_cast<long long>(cloud_size));
     cloud_frame.save(test::ScreenshotDir() + QStringLiteral("/turntable_cloud_viewport.png"));
     const double cloud_pixels = ImageDifference(cloud_frame, empty_frame);
-    qInfo("cloud in the viewport: %.1f %% of the pixels differ from the empty view", 100 * cloud_pixels);
+    qInfo("cloud in the viewport: %.1f %% of the pixels differ from the empty view",
+          100 * cloud_pixels);
     QVERIFY(cloud_pixels > 0.01 && cloud_pixels < 0.5);  // points, not a filled surface
 
     // The viewport now holds the mesh: as many vertices as the library's own result (alpha
     // wrap is deterministic; 5 % leaves room for a different thread split), all triangles.
     MeshViewport* viewport = window_->viewport();
     const long long shown_vertices = viewport->NumPoints();
-    qInfo("viewport: %lld points, %lld cells; library reference %zu vertices, %zu faces", shown_vertices,
-          viewport->NumCells(), reference_.NumVertices(), reference_.NumFaces());
+    qInfo("viewport: %lld points, %lld cells; library reference %zu vertices, %zu faces",
+          shown_vertices, viewport->NumCells(), reference_.NumVertices(), reference_.NumFaces());
     QCOMPARE(shown_vertices, static_cast<long long>(outcome.mesh->NumVertices()));
     QCOMPARE(viewport->NumCells(), static_cast<long long>(outcome.mesh->NumFaces()));
     QVERIFY(std::abs(shown_vertices - static_cast<long long>(reference_.NumVertices())) <=
@@ -266,7 +276,8 @@ class TurntablePanelTest : public QObject {
     QCOMPARE(window_->tabs()->currentIndex(), static_cast<int>(MainWindow::k3DTab));
     // Same view as the cloud (kept for the mesh): the surface covers more of it than its points.
     const double mesh_pixels = ImageDifference(viewport->GrabFrame(), empty_frame);
-    qInfo("mesh in the viewport: %.1f %% of the pixels differ from the empty view", 100 * mesh_pixels);
+    qInfo("mesh in the viewport: %.1f %% of the pixels differ from the empty view",
+          100 * mesh_pixels);
     QVERIFY(mesh_pixels > 1.5 * cloud_pixels);
     QVERIFY(window_->turntable_mesh() == outcome.mesh);
 
@@ -277,8 +288,10 @@ class TurntablePanelTest : public QObject {
     QVERIFY(shown != nullptr);
     QCOMPARE(shown->GetNumberOfPolys(), static_cast<vtkIdType>(outcome.mesh->NumFaces()));
     const EdgeCounts open = CountOpenEdges(shown);
-    qInfo("VTK feature edges of the shown mesh: %lld boundary, %lld non-manifold; Euler characteristic %d",
-          open.boundary, open.non_manifold, outcome.topology.euler_characteristic);
+    qInfo(
+        "VTK feature edges of the shown mesh: %lld boundary, %lld non-manifold; Euler "
+        "characteristic %d",
+        open.boundary, open.non_manifold, outcome.topology.euler_characteristic);
     QCOMPARE(open.boundary, 0LL);
     QCOMPARE(open.non_manifold, 0LL);
     // (2 = one closed surface without handles; the wrap's genus is the library's to tune, so
@@ -294,12 +307,14 @@ class TurntablePanelTest : public QObject {
     std::sort(abs_d.begin(), abs_d.end());
     const double median = abs_d[abs_d.size() / 2];
     const double p90 = abs_d[abs_d.size() * 9 / 10];
-    qInfo("shown vertices vs the true capsule: median %.3f mm, 90th percentile %.3f mm", median, p90);
+    qInfo("shown vertices vs the true capsule: median %.3f mm, 90th percentile %.3f mm", median,
+          p90);
     QVERIFY(median < 0.5);
     QVERIFY(p90 < 2.5);  // the cap the laser never saw and the cut at the table are guessed
 
     // The summary says what happened.
-    QVERIFY(panel()->summary_label()->text().contains(QStringLiteral("watertight"), Qt::CaseInsensitive));
+    QVERIFY(panel()->summary_label()->text().contains(QStringLiteral("watertight"),
+                                                      Qt::CaseInsensitive));
     QVERIFY(!panel()->IsBusy());
     QVERIFY(panel()->run_button()->isEnabled());
 
@@ -337,15 +352,18 @@ class TurntablePanelTest : public QObject {
       const cv::Vec3d up = turntable::TableUp(*tt_->rig.turntable);
       const cv::Vec3d p0 = tt_->rig.turntable->axis_point_in_cam_mm;
       std::vector<double> h;
-      for (const cv::Vec3f& v : mesh.vertices_mm) h.push_back(up.dot(cv::Vec3d(v[0], v[1], v[2]) - p0));
+      for (const cv::Vec3f& v : mesh.vertices_mm)
+        h.push_back(up.dot(cv::Vec3d(v[0], v[1], v[2]) - p0));
       *min_h = *std::min_element(h.begin(), h.end());
       return std::count_if(h.begin(), h.end(), [&](double x) { return x < *min_h + 0.05; });
     };
     double base_h = 0, plain_h = 0;
     const long on_base = flat_count(*outcome.mesh, &base_h);
     const long plain = flat_count(reference_, &plain_h);
-    qInfo("flat base: %ld vertices within 0.05 mm of the lowest (%.2f mm above the table); "
-          "without: %ld (lowest %.2f mm)", on_base, base_h, plain, plain_h);
+    qInfo(
+        "flat base: %ld vertices within 0.05 mm of the lowest (%.2f mm above the table); "
+        "without: %ld (lowest %.2f mm)",
+        on_base, base_h, plain, plain_h);
     QVERIFY(on_base >= 20);
     QVERIFY(on_base > 4 * plain);
     QCOMPARE(window_->viewport()->NumPoints(), static_cast<long long>(outcome.mesh->NumVertices()));
@@ -375,18 +393,20 @@ class TurntablePanelTest : public QObject {
     QSignalSpy done(panel(), &TurntablePanel::jobFinished);
     const auto previous = window_->turntable_mesh();
     bool cancelled_once = false;
-    auto conn = connect(panel()->job(), &TurntableJob::progressChanged, this, [&](double, const QString& stage) {
-      if (!cancelled_once) {
-        qInfo("cancel at '%s'", qPrintable(stage));
-        cancelled_once = true;
-        QTest::mouseClick(panel()->cancel_button(), Qt::LeftButton);
-      }
-    });
+    auto conn = connect(panel()->job(), &TurntableJob::progressChanged, this,
+                        [&](double, const QString& stage) {
+                          if (!cancelled_once) {
+                            qInfo("cancel at '%s'", qPrintable(stage));
+                            cancelled_once = true;
+                            QTest::mouseClick(panel()->cancel_button(), Qt::LeftButton);
+                          }
+                        });
     QVERIFY(panel()->StartProcessing());
     const TurntableOutcome outcome = WaitForScan(done);
     disconnect(conn);
     QVERIFY(cancelled_once);
-    qInfo("cancelled: stopped %.0f ms after Cancel (job %.0f ms)", outcome.stop_latency_ms, outcome.elapsed_ms);
+    qInfo("cancelled: stopped %.0f ms after Cancel (job %.0f ms)", outcome.stop_latency_ms,
+          outcome.elapsed_ms);
     QVERIFY(outcome.cancelled);
     QVERIFY(!outcome.mesh);
     QVERIFY(outcome.error.isEmpty());
@@ -410,12 +430,13 @@ class TurntablePanelTest : public QObject {
     panel()->SetHardwareOutputFolder(QString::fromStdString(out.string()));
     QSignalSpy done(panel(), &TurntablePanel::jobFinished);
     bool cancelled_once = false;
-    auto conn = connect(panel()->job(), &TurntableJob::progressChanged, this, [&](double f, const QString& stage) {
-      if (!cancelled_once && stage == QLatin1String("capture") && f > 0.05) {
-        cancelled_once = true;
-        panel()->Cancel();
-      }
-    });
+    auto conn = connect(panel()->job(), &TurntableJob::progressChanged, this,
+                        [&](double f, const QString& stage) {
+                          if (!cancelled_once && stage == QLatin1String("capture") && f > 0.05) {
+                            cancelled_once = true;
+                            panel()->Cancel();
+                          }
+                        });
     QVERIFY(panel()->StartHardwareScan());
     const TurntableOutcome outcome = WaitForScan(done);
     disconnect(conn);
@@ -477,10 +498,11 @@ class TurntablePanelTest : public QObject {
     QTest::mouseClick(panel()->run_button(), Qt::LeftButton);
     QVERIFY(panel()->IsBusy());
     const TurntableOutcome outcome = WaitForScan(done);
-    qInfo("hardware scan (sim horus board on a pty, sim camera, 72 steps): %.0f ms, "
-          "%d steps captured, %zu points, mesh %zu vertices, Euler characteristic %d",
-          MsSince(t0), outcome.frames_captured, outcome.num_points,
-          outcome.mesh ? outcome.mesh->NumVertices() : 0, outcome.topology.euler_characteristic);
+    qInfo(
+        "hardware scan (sim horus board on a pty, sim camera, 72 steps): %.0f ms, "
+        "%d steps captured, %zu points, mesh %zu vertices, Euler characteristic %d",
+        MsSince(t0), outcome.frames_captured, outcome.num_points,
+        outcome.mesh ? outcome.mesh->NumVertices() : 0, outcome.topology.euler_characteristic);
     QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
     QCOMPARE(outcome.frames_captured, 72);
     const fs::path dir = QStringToPath(outcome.scan_dir);
@@ -526,8 +548,8 @@ class TurntablePanelTest : public QObject {
     const auto t0 = std::chrono::steady_clock::now();
     QVERIFY(panel()->StartHardwareScan());
     const TurntableOutcome outcome = WaitForScan(done);
-    qInfo("two-laser colour scan (16 steps, 160x120): %.0f ms, %zu points: %s", MsSince(t0), outcome.num_points,
-          qPrintable(outcome.error));
+    qInfo("two-laser colour scan (16 steps, 160x120): %.0f ms, %zu points: %s", MsSince(t0),
+          outcome.num_points, qPrintable(outcome.error));
     QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
     const fs::path dir = QStringToPath(outcome.scan_dir);
     QCOMPARE(CountFiles(dir / "frames/laser0"), size_t{16});
@@ -538,7 +560,8 @@ class TurntablePanelTest : public QObject {
     QCOMPARE(outcome.mesh->colors_rgb.size(), outcome.mesh->NumVertices());
     // Lit colour, not the library's placeholder grey (200, 200, 200) everywhere.
     size_t placeholder = 0;
-    for (const cv::Vec3b& c : outcome.mesh->colors_rgb) placeholder += c == cv::Vec3b(200, 200, 200) ? 1 : 0;
+    for (const cv::Vec3b& c : outcome.mesh->colors_rgb)
+      placeholder += c == cv::Vec3b(200, 200, 200) ? 1 : 0;
     QVERIFY(placeholder < outcome.mesh->colors_rgb.size() / 2);
     // Both lasers' frames were processed (each folder's points in the merge).
     const TurntableFolder f = DetectTurntableFolder(outcome.scan_dir);
@@ -581,7 +604,8 @@ class TurntablePanelTest : public QObject {
     const double ms = MsSince(t0);
     panel()->SetHardwareSimFaults({});
     panel()->SetHardwareReplyTimeoutMs(1500);
-    qInfo("stalled board: %.0f ms, %d steps kept: %s", ms, outcome.frames_captured, qPrintable(outcome.error));
+    qInfo("stalled board: %.0f ms, %d steps kept: %s", ms, outcome.frames_captured,
+          qPrintable(outcome.error));
     QVERIFY(!outcome.error.isEmpty());
     QVERIFY(!outcome.mesh);
     QVERIFY(outcome.error.contains(QStringLiteral("kept")));
@@ -611,8 +635,9 @@ class TurntablePanelTest : public QObject {
     // The next window remembers the folder, the rig and the options (QSettings via the
     // studio's store).
     MainWindow again;
-    QCOMPARE(again.turntable_panel()->findChild<QLineEdit*>(QStringLiteral("turntableFrames"))->text(),
-             QString::fromStdString((scan_dir_ / "frames").string()));
+    QCOMPARE(
+        again.turntable_panel()->findChild<QLineEdit*>(QStringLiteral("turntableFrames"))->text(),
+        QString::fromStdString((scan_dir_ / "frames").string()));
     QCOMPARE(again.turntable_panel()->findChild<QLineEdit*>(QStringLiteral("turntableRig"))->text(),
              QString::fromStdString((scan_dir_ / "rig.yml").string()));
     QCOMPARE(again.turntable_panel()->CurrentOptions().frame.line.threshold, 33.0);
