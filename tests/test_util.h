@@ -37,8 +37,10 @@ inline CommandResult RunLasersnap(const std::string& args) {
   const fs::path dir = fs::temp_directory_path();
   const std::string tag = std::to_string(::getpid()) + "_" + std::to_string(counter++);
   const fs::path out = dir / ("ls_out_" + tag), err = dir / ("ls_err_" + tag);
-  const std::string cmd = "'" + LasersnapExe().string() + "' " + args + " </dev/null >'" +
-                          out.string() + "' 2>'" + err.string() + "'";
+  // Built with append, not operator+: GCC 12 reports a false -Wrestrict on chains of + at -O3.
+  std::string cmd;
+  cmd.append("'").append(LasersnapExe().string()).append("' ").append(args);
+  cmd.append(" </dev/null >'").append(out.string()).append("' 2>'").append(err.string()).append("'");
   const int status = std::system(cmd.c_str());
   CommandResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
