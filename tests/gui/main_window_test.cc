@@ -466,6 +466,28 @@ class MainWindowTest : public QObject {
       QVERIFY(worst_gap < 500);
     }
     spy.clear();
+    // The 640x480 pair takes ~15-40 ms now, too short to cancel at several moments: the cancel
+    // runs use a 1600x1200 pair (the same rig scaled), whose reconstruction takes ~100-300 ms.
+    big_pair_dir_ = scratch_ / "head_1600";
+    {
+      Rig big = MakePrototypeRig();
+      const double k = 1600.0 / 640.0;
+      big.camera.image_width = 1600;
+      big.camera.image_height = 1200;
+      big.camera.camera_matrix(0, 0) *= k;
+      big.camera.camera_matrix(1, 1) *= k;
+      big.camera.camera_matrix(0, 2) = (big.camera.camera_matrix(0, 2) + 0.5) * k - 0.5;
+      big.camera.camera_matrix(1, 2) = (big.camera.camera_matrix(1, 2) + 0.5) * k - 0.5;
+      sim::ImagingOptions imaging = sim::RealisticImaging();
+      imaging.supersample = 1;
+      sim::WriteRasterShot(sim::RenderRasterShot(*scene_, big, imaging), big_pair_dir_);
+    }
+    QVERIFY(window_->OpenFolder(QString::fromStdString(big_pair_dir_.string())));
+    const JobOutcome big_outcome = WaitForJob(window_.get(), spy);
+    QVERIFY(big_outcome.error.isEmpty());
+    const long long big_faces = window_->viewport()->NumCells();
+    qInfo("1600x1200 pair: %.0f ms, %lld faces", big_outcome.elapsed_ms, big_faces);
+    spy.clear();
     int cancelled = 0;
     double worst_ms = 0.0;
     // Cancel at several moments: during each stage the job reaches.
@@ -501,10 +523,15 @@ class MainWindowTest : public QObject {
       QVERIFY(!window_->IsBusy());
       QVERIFY(!window_->progress_bar()->isVisible());
       // The result from before the cancelled run is still shown.
-      QCOMPARE(window_->viewport()->NumCells(), static_cast<long long>(reference_.mesh.NumFaces()));
+      QCOMPARE(window_->viewport()->NumCells(), big_faces);
     }
     qInfo("%d cancellations, slowest stop %.1f ms", cancelled, worst_ms);
     QVERIFY(cancelled >= 2);
+    // Back to the 640x480 pair for the tests that follow.
+    spy.clear();
+    QVERIFY(window_->OpenFolder(QString::fromStdString(pair_dir_.string())));
+    WaitForJob(window_.get(), spy);
+    QCOMPARE(window_->viewport()->NumCells(), static_cast<long long>(reference_.mesh.NumFaces()));
   }
 
   void captureDockTakesAndOpensAPair() {
