@@ -19,4 +19,4 @@ lasersnap_test(turntable calib_refine_virtual SRCS calib_refine_virtual_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
 lasersnap_test(turntable calib_cli SRCS calib_cli_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
-target_compile_options(test_turntable_calib_cli PRIVATE -Wno-restrict)  # test_util.h, as test_turntable_cli
+target_compile_options(test_turntable_calib_cli PRIVATE -Wno-restrict)  # GCC 12 bug 105329 on this file's operator+ chains
