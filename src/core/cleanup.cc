@@ -121,7 +121,10 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
   }
 
   CleanupResult result;
-  for (size_t i = 0; i < n; ++i) (alive[i] ? result.kept : result.removed).push_back(samples[i]);
+  for (size_t i = 0; i < n; ++i) {
+    (alive[i] ? result.kept : result.removed).push_back(samples[i]);
+    if (!alive[i]) result.removed_index.push_back(static_cast<int>(i));
+  }
   return result;
 }
 

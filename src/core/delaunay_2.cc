@@ -53,6 +53,47 @@ std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
   return faces;
 }
 
+struct EditableDelaunay2D::Impl {
+  Delaunay dt;
+  std::vector<Delaunay::Vertex_handle> vertex;  // by construction id; null for duplicates
+  Delaunay::Face_handle hint;
+};
+
+EditableDelaunay2D::EditableDelaunay2D(const std::vector<cv::Point2d>& points) : impl_(std::make_unique<Impl>()) {
+  Build(points, impl_->dt);
+  impl_->vertex.assign(points.size(), Delaunay::Vertex_handle());
+  for (auto v = impl_->dt.finite_vertices_begin(); v != impl_->dt.finite_vertices_end(); ++v) {
+    impl_->vertex[v->info()] = v;
+  }
+}
+
+EditableDelaunay2D::~EditableDelaunay2D() = default;
+
+void EditableDelaunay2D::Remove(int id) {
+  if (id < 0 || id >= static_cast<int>(impl_->vertex.size()) || impl_->vertex[id] == Delaunay::Vertex_handle()) return;
+  impl_->dt.remove(impl_->vertex[id]);
+  impl_->vertex[id] = Delaunay::Vertex_handle();
+  impl_->hint = Delaunay::Face_handle();
+}
+
+void EditableDelaunay2D::Insert(const cv::Point2d& p, int id) {
+  // Consecutive insertions are usually neighbours (filled samples run along a line): start the
+  // point location at the face of the previous one.
+  const auto before = impl_->dt.number_of_vertices();
+  const Delaunay::Vertex_handle v = impl_->dt.insert(Kernel::Point_2(p.x, p.y), impl_->hint);
+  if (impl_->dt.number_of_vertices() > before) v->info() = id;  // a duplicate keeps the first id
+  impl_->hint = v->face();
+}
+
+std::vector<cv::Vec3i> EditableDelaunay2D::Faces() const {
+  std::vector<cv::Vec3i> faces;
+  faces.reserve(static_cast<size_t>(impl_->dt.number_of_faces()));
+  for (auto f = impl_->dt.finite_faces_begin(); f != impl_->dt.finite_faces_end(); ++f) {
+    faces.emplace_back(f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info());
+  }
+  return faces;
+}
+
 std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
                                                const std::vector<int>& line_id, double min_angle_rad,
                                                double max_edge, int max_passes) {

@@ -141,30 +141,20 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     ThrowBadInput("laser photo must be an 8-bit colour image");
   }
   const cv::Size kernel(options.gaussian_kernel_px, options.gaussian_kernel_px);
-  std::vector<cv::Mat> planes;
-  cv::split(laser_bgr, planes);
-  cv::Mat laser, other;
-  planes[options.laser_channel].convertTo(laser, CV_32F);
-  // The brighter of the two other channels: white light is bright there too, a laser is not.
-  cv::max(planes[(options.laser_channel + 1) % 3], planes[(options.laser_channel + 2) % 3], other);
-  other.convertTo(other, CV_32F);
-  if (options.normalize_by_texture && !texture_bgr.empty()) {
+  const int ch = options.laser_channel;
+  const bool normalize = options.normalize_by_texture && !texture_bgr.empty();
+  float bright = 1.0f;
+  if (normalize) {
     if (texture_bgr.size() != laser_bgr.size() || texture_bgr.type() != CV_8UC3) {
       ThrowBadInput("texture photo must be an 8-bit colour image of the laser photo's size");
     }
-    // Albedo in the laser's colour from the texture photo, smoothed a little more than the
-    // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
-    cv::Mat channel8, albedo;
-    cv::extractChannel(texture_bgr, channel8, options.laser_channel);
-    channel8.convertTo(albedo, CV_32F);
-    cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
-    // The bright level: 95th percentile of the 8-bit channel, from a histogram (linear time).
+    // The bright level: 95th percentile of the texture's laser channel, from a histogram.
     std::array<int, 256> hist{};
-    for (int r = 0; r < channel8.rows; ++r) {
-      const uchar* row = channel8.ptr<uchar>(r);
-      for (int c = 0; c < channel8.cols; ++c) ++hist[row[c]];
+    for (int r = 0; r < texture_bgr.rows; ++r) {
+      const uchar* row = texture_bgr.ptr<uchar>(r);
+      for (int c = 0; c < texture_bgr.cols; ++c) ++hist[row[3 * c + ch]];
     }
-    const int target = static_cast<int>(0.95 * channel8.total());
+    const int target = static_cast<int>(0.95 * texture_bgr.total());
     int bright_level = 255;
     for (int level = 0, seen = 0; level < 256; ++level) {
       seen += hist[level];
@@ -173,17 +163,45 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         break;
       }
     }
-    const float bright = std::max(1.0f, static_cast<float>(bright_level));
-    cv::Mat gain;
-    cv::max(albedo / bright, options.min_albedo_fraction, gain);
-    laser /= gain;
-    other /= gain;
-    // Keep the 0-255 scale of the thresholds: gains only lift dark patches up to white.
-    cv::min(laser, 255.0 / options.min_albedo_fraction, laser);
+    bright = std::max(1.0f, static_cast<float>(bright_level));
   }
-  cv::Mat s, s_other;
-  cv::GaussianBlur(laser, s, kernel, 0, 0, cv::BORDER_REPLICATE);
-  cv::GaussianBlur(other, s_other, kernel, 0, 0, cv::BORDER_REPLICATE);
+  // The smoothed laser channel s and the smoothed brighter other channel, in bands of rows on
+  // all cores. Each band is computed with a halo of rows (the 5x5 albedo blur and the line
+  // blur reach that far) that is thrown away, so the result equals one whole-image pass.
+  cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F);
+  const int halo = options.gaussian_kernel_px / 2 + 2;
+  const int num_prep_bands = std::max(1, std::min(8, laser_bgr.rows / 64));
+  cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const int r0 = band * laser_bgr.rows / num_prep_bands, r1 = (band + 1) * laser_bgr.rows / num_prep_bands;
+      const int a0 = std::max(0, r0 - halo), a1 = std::min(laser_bgr.rows, r1 + halo);
+      std::vector<cv::Mat> planes;
+      cv::split(laser_bgr.rowRange(a0, a1), planes);
+      cv::Mat laser, other;
+      planes[ch].convertTo(laser, CV_32F);
+      // The brighter of the two other channels: white light is bright there too, a laser is not.
+      cv::max(planes[(ch + 1) % 3], planes[(ch + 2) % 3], other);
+      other.convertTo(other, CV_32F);
+      if (normalize) {
+        // Albedo in the laser's colour from the texture photo, smoothed a little more than the
+        // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
+        cv::Mat channel8, albedo, gain;
+        cv::extractChannel(texture_bgr.rowRange(a0, a1), channel8, ch);
+        channel8.convertTo(albedo, CV_32F);
+        cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
+        cv::max(albedo / bright, options.min_albedo_fraction, gain);
+        laser /= gain;
+        other /= gain;
+        // Keep the 0-255 scale of the thresholds: gains only lift dark patches up to white.
+        cv::min(laser, 255.0 / options.min_albedo_fraction, laser);
+      }
+      cv::Mat sb, sob;
+      cv::GaussianBlur(laser, sb, kernel, 0, 0, cv::BORDER_REPLICATE);
+      cv::GaussianBlur(other, sob, kernel, 0, 0, cv::BORDER_REPLICATE);
+      sb.rowRange(r0 - a0, r1 - a0).copyTo(s.rowRange(r0, r1));
+      sob.rowRange(r0 - a0, r1 - a0).copyTo(s_other.rowRange(r0, r1));
+    }
+  });
 
   LinePeaks result;
   result.image_size = laser_bgr.size();

@@ -36,11 +36,17 @@ cv::Vec3b SampleBilinearRgb(const cv::Mat& bgr, double u, double v) {
 Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::Mat& texture_bgr,
                const MeshOptions& options) {
   options.Check();
-  Mesh mesh;
   std::vector<cv::Point2d> image_pts;
   image_pts.reserve(samples.size());
   for (const Sample3D& s : samples) image_pts.emplace_back(s.pixel[0], s.pixel[1]);
   const std::vector<cv::Vec3i> tris = image_pts.size() >= 3 ? Delaunay2D(image_pts) : std::vector<cv::Vec3i>{};
+  return BuildMeshFromTriangles(samples, tris, rig, texture_bgr, options);
+}
+
+Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vector<cv::Vec3i>& tris,
+                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options) {
+  options.Check();
+  Mesh mesh;
 
   std::vector<int> remap(samples.size(), -1);
   auto vertex = [&](int i) {

@@ -5,8 +5,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <future>
+#include <memory>
 #include <sstream>
 
+#include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 
@@ -95,15 +98,30 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   ReportProgress(progress, 0.55, "triangulate");
   timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
   CheckWorkingVolume(result, rig, options.labels);
+  // The mesh's image-plane Delaunay of all samples is built on a second core while the cleanup
+  // runs (its own Delaunay is in another plane); the outliers are then removed from it and the
+  // filled samples inserted, which gives the triangulation of exactly the samples that remain.
+  std::future<std::unique_ptr<EditableDelaunay2D>> image_delaunay = std::async(std::launch::async, [&] {
+    std::vector<cv::Point2d> pixels;
+    pixels.reserve(result.samples.size());
+    for (const Sample3D& s : result.samples) pixels.emplace_back(s.pixel[0], s.pixel[1]);
+    return std::make_unique<EditableDelaunay2D>(pixels);
+  });
   ReportProgress(progress, 0.65, "remove outliers");
   timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup); });
   ReportProgress(progress, 0.75, "fill holes");
   timer.Run("fill holes", [&] { result.filled = FillHoles(result.cleanup.kept, rig, options.holes); });
   ReportProgress(progress, 0.85, "mesh");
   timer.Run("mesh", [&] {
-    std::vector<Sample3D> all = result.cleanup.kept;
+    const std::unique_ptr<EditableDelaunay2D> dt = image_delaunay.get();
+    for (int i : result.cleanup.removed_index) dt->Remove(i);
+    const int n = static_cast<int>(result.samples.size());
+    for (size_t k = 0; k < result.filled.size(); ++k) {
+      dt->Insert({result.filled[k].pixel[0], result.filled[k].pixel[1]}, n + static_cast<int>(k));
+    }
+    std::vector<Sample3D> all = result.samples;  // removed ones stay unreferenced
     all.insert(all.end(), result.filled.begin(), result.filled.end());
-    result.mesh = BuildMesh(all, rig, texture_bgr, options.mesh);
+    result.mesh = BuildMeshFromTriangles(all, dt->Faces(), rig, texture_bgr, options.mesh);
   });
   ReportProgress(progress, 1.0, "done");
 }

@@ -1,5 +1,7 @@
 // Cleanup (paper 4.3) alone: outliers of a known raster are found, clean samples stay, and the
 // incremental Delaunay update leaves no skinny triangle untested.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <set>
@@ -90,6 +92,52 @@ TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {
   }
   std::printf("%zu of %zu removed; skinny triangles left: %d\n", n_removed, pts.size(), skinny);
   EXPECT_EQ(skinny, 0);
+}
+
+}  // namespace
+}  // namespace lasersnap
+
+namespace lasersnap {
+namespace {
+
+// The mesh's triangulation is edited (outliers out, filled samples in) rather than rebuilt: the
+// result must be the Delaunay triangulation of the final point set (unique for random points).
+TEST(EditableDelaunay, EditsEqualANewTriangulation) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> coord(0.0, 100.0);
+  std::vector<cv::Point2d> initial(2000);
+  for (auto& p : initial) p = {coord(rng), coord(rng)};
+  EditableDelaunay2D dt(initial);
+  std::vector<int> final_ids;
+  std::vector<cv::Point2d> final_pts;
+  for (int i = 0; i < 2000; ++i) {
+    if (i % 7 == 3) {
+      dt.Remove(i);
+    } else {
+      final_ids.push_back(i);
+      final_pts.push_back(initial[i]);
+    }
+  }
+  for (int k = 0; k < 300; ++k) {
+    const cv::Point2d p(coord(rng), coord(rng));
+    dt.Insert(p, 5000 + k);
+    final_ids.push_back(5000 + k);
+    final_pts.push_back(p);
+  }
+  auto canonical = [](std::vector<cv::Vec3i> faces) {
+    std::set<std::array<int, 3>> out;
+    for (const cv::Vec3i& f : faces) {
+      std::array<int, 3> a = {f[0], f[1], f[2]};
+      std::sort(a.begin(), a.end());
+      out.insert(a);
+    }
+    return out;
+  };
+  std::vector<cv::Vec3i> fresh = Delaunay2D(final_pts);
+  for (cv::Vec3i& f : fresh) f = cv::Vec3i(final_ids[f[0]], final_ids[f[1]], final_ids[f[2]]);
+  const auto edited = canonical(dt.Faces());
+  EXPECT_GT(edited.size(), 3500u);
+  EXPECT_EQ(edited, canonical(fresh));
 }
 
 }  // namespace

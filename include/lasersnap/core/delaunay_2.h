@@ -1,6 +1,7 @@
 // 2D Delaunay triangulation (CGAL, confined to delaunay_2.cc because its headers are slow).
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -10,6 +11,24 @@ namespace lasersnap {
 // points: N 2D points (any units). Returns the finite triangles as index triples into points,
 // counter-clockwise in the points' own axes. Duplicate points: all but one are left out.
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points);
+
+// A Delaunay triangulation that can be edited: built once (e.g. on another thread while the
+// outlier test runs), then points removed and added; CGAL keeps it Delaunay, so the faces equal
+// those of a new triangulation of the surviving points.
+class EditableDelaunay2D {
+ public:
+  explicit EditableDelaunay2D(const std::vector<cv::Point2d>& points);  // ids 0 .. n-1
+  ~EditableDelaunay2D();
+  EditableDelaunay2D(const EditableDelaunay2D&) = delete;
+  EditableDelaunay2D& operator=(const EditableDelaunay2D&) = delete;
+  void Remove(int id);                   // a point given at construction
+  void Insert(const cv::Point2d& p, int id);  // any id the caller chooses
+  std::vector<cv::Vec3i> Faces() const;  // finite triangles as id triples, counter-clockwise
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // Paper section 4.3's outlier test on the Delaunay triangulation of points: for every triangle
 // whose smallest angle is below min_angle_rad (and none of whose edges is longer than

@@ -149,6 +149,7 @@ struct CleanupOptions {
 struct CleanupResult {
   std::vector<Sample3D> kept;
   std::vector<Sample3D> removed;  // the outliers, for the GUI overlay
+  std::vector<int> removed_index;  // their indices in the input samples
 };
 
 // CGAL 2D Delaunay triangulation of the samples in the image; removes the vertex at the acute
@@ -189,6 +190,11 @@ struct MeshOptions {
 // into the texture photo with the rig's intrinsics and distortion (SPEC section 5).
 Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::Mat& texture_bgr,
                const MeshOptions& options);
+
+// The same from a given triangulation of the samples' image positions (index triples into
+// samples; samples no triangle uses are left out): Reconstruct builds it alongside the cleanup.
+Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vector<cv::Vec3i>& image_triangles,
+                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options);
 
 // ---------------------------------------------------------------- the whole
 struct ReconstructionOptions {
