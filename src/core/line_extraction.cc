@@ -55,16 +55,20 @@ inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = k
   return bg;
 }
 
-// Vertical local maxima with their prominence above the local background.
+// Vertical local maxima at least min_prominence above the background image. The prominence is
+// tested first: most pixels are dark between the lines and leave after one compare.
 template <typename Fn>
-void ForEachVerticalMaximum(const cv::Mat& s, int row_begin, int row_end, Fn&& fn) {
+void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background, float min_prominence,
+                                     int row_begin, int row_end, Fn&& fn) {
   for (int v = std::max(1, row_begin); v < std::min(s.rows - 1, row_end); ++v) {
     const float* up = s.ptr<float>(v - 1);
     const float* mid = s.ptr<float>(v);
     const float* down = s.ptr<float>(v + 1);
+    const float* bg = background.ptr<float>(v);
     for (int u = 0; u < s.cols; ++u) {
+      if (mid[u] - bg[u] < min_prominence) continue;
       // >= above and > below: a two-pixel plateau yields exactly one peak.
-      if (mid[u] >= up[u] && mid[u] > down[u]) fn(v, u, up, mid, down);
+      if (mid[u] >= up[u] && mid[u] > down[u]) fn(v, u, up, mid, down, bg[u]);
     }
   }
 }
@@ -98,7 +102,11 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
     return std::clamp(static_cast<int>(x * kBins), 0, kBins - 1);
   };
   std::array<double, kBins> hist{};
-  for (float p : prominences) hist[bin_of(p)] += 1.0;
+  std::vector<unsigned char> bins(prominences.size());
+  for (size_t i = 0; i < prominences.size(); ++i) {
+    bins[i] = static_cast<unsigned char>(bin_of(prominences[i]));
+    hist[bins[i]] += 1.0;
+  }
   const double total = static_cast<double>(prominences.size());
   double sum_all = 0.0;
   for (int i = 0; i < kBins; ++i) sum_all += i * hist[i];
@@ -116,7 +124,7 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
     }
   }
   std::vector<float> low, high;
-  for (float p : prominences) (bin_of(p) <= split ? low : high).push_back(p);
+  for (size_t i = 0; i < prominences.size(); ++i) (bins[i] <= split ? low : high).push_back(prominences[i]);
   auto median = [](std::vector<float>& v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return static_cast<double>(v[v.size() / 2]);
@@ -149,10 +157,16 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       ThrowBadInput("texture photo must be an 8-bit colour image of the laser photo's size");
     }
     // The bright level: 95th percentile of the texture's laser channel, from a histogram.
-    std::array<int, 256> hist{};
+    // Four interleaved counters: neighbouring pixels often share a level, and one counter
+    // would chain every increment on the previous one.
+    std::array<std::array<int, 256>, 4> sub_hist{};
     for (int r = 0; r < texture_bgr.rows; ++r) {
       const uchar* row = texture_bgr.ptr<uchar>(r);
-      for (int c = 0; c < texture_bgr.cols; ++c) ++hist[row[3 * c + ch]];
+      for (int c = 0; c < texture_bgr.cols; ++c) ++sub_hist[c & 3][row[3 * c + ch]];
+    }
+    std::array<int, 256> hist{};
+    for (int level = 0; level < 256; ++level) {
+      hist[level] = sub_hist[0][level] + sub_hist[1][level] + sub_hist[2][level] + sub_hist[3][level];
     }
     const int target = static_cast<int>(0.95 * texture_bgr.total());
     int bright_level = 255;
@@ -223,11 +237,10 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     for (int band = range.start; band < range.end; ++band) {
       const int r0 = band * s.rows / num_bands, r1 = (band + 1) * s.rows / num_bands;
       std::vector<LinePeak>& out = band_peaks[band];
-      ForEachVerticalMaximum(s, r0, r1, [&](int v, int u, const float* up, const float* mid,
-                                            const float* down) {
+      ForEachProminentVerticalMaximum(s, background, threshold, r0, r1, [&](int v, int u, const float* up,
+                                                                            const float* mid, const float* down,
+                                                                            float bg) {
         const float peak = mid[u];
-        const float bg = background.at<float>(v, u);
-        if (peak - bg < threshold) return;
         // The paper's test: opposite-sign slopes above the slope threshold for at least one
         // of the three neighbour pairs.
         // A line centred between two rows gives two equal top pixels, so each slope is taken
