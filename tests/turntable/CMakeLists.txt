@@ -6,9 +6,6 @@ lasersnap_test(turntable calibration SRCS calibration_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
 lasersnap_test(turntable cli SRCS cli_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
-# GCC 12 at -O3 reports a false -Wrestrict positive inside test_util.h's RunLasersnap
-# (string operator+ inlined), as in tests/sim.
-target_compile_options(test_turntable_cli PRIVATE -Wno-restrict)
 lasersnap_test(turntable frames_line_finder SRCS frames_line_finder_test.cc
   DEPS lasersnap_turntable lasersnap_sim)
 lasersnap_test(turntable frames_processing SRCS frames_processing_test.cc
