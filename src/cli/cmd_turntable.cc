@@ -1,5 +1,6 @@
 // lasersnap turntable: frames of a turntable scan + rig -> merged scan of the object
 // (SPEC section 4; object frame = camera frame at frame 0).
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -37,6 +38,8 @@ int RunTurntable(int argc, char** argv) {
       .Flag("no-roi", "keep every triangulated point")
       .Flag("no-undistort", "do not undistort the line pixels (as FabScanPi)")
       .Option("frame-stride", "N", "use every n-th frame", false, "1")
+      .Option("turn-offset-deg", "A", "the table had already turned A degrees at the first frame (a laser "
+              "scanned in a turn of its own, as laser 1 of FabScanPi)", false, "0")
       .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
       .Flag("allow-rescale", "resize frames whose size differs from the rig's (not recommended)");
   if (!args.Parse(argc, argv)) return 0;
@@ -81,6 +84,14 @@ int RunTurntable(int argc, char** argv) {
   std::vector<std::filesystem::path> colors;
   if (args.Has("color-frames")) colors = turntable::ListFrameFiles(args.Get("color-frames"), "--color-frames");
 
+  const double turn_offset_deg = args.GetDouble("turn-offset-deg");
+  if (!std::isfinite(turn_offset_deg)) ThrowUsage("--turn-offset-deg must be a number of degrees");
+  if (turn_offset_deg != 0.0) {
+    options.frame_positions.resize(frames.size());
+    for (size_t i = 0; i < frames.size(); ++i) {
+      options.frame_positions[i] = static_cast<double>(i) + turn_offset_deg / rig.turntable->step_deg;
+    }
+  }
   CliProgress progress;
   const turntable::ScanResult result = turntable::ScanFromFiles(frames, colors, rig, options, &progress);
   progress.Finish();

@@ -83,6 +83,31 @@ TEST(TurntableCli, TurntableFromFramesOnDisk) {
   std::printf("320x240, 90 frames through the CLI: %zu points, RMS %.3f mm to the true surface\n",
               points.NumVertices(), rms);
   EXPECT_LT(rms, 0.5);
+  // A scan whose first frame was taken after the table had turned 40 degrees (frames 10..89,
+  // 0..9 of the same turn): without --turn-offset-deg the object comes out turned, with it in place.
+  fs::create_directories(dir / "late");
+  for (int k = 0; k < o.num_frames; ++k) {
+    char from[32], to[32];
+    std::snprintf(from, sizeof from, "frame_%03d.png", (k + 10) % o.num_frames);
+    std::snprintf(to, sizeof to, "frame_%03d.png", k);
+    fs::copy_file(dir / "frames" / from, dir / "late" / to);
+  }
+  auto late_rms = [&](const std::string& extra) {
+    const auto run = RunLasersnap("turntable --frames '" + (dir / "late").string() + "' --rig '" +
+                                  (dir / "rig.yml").string() + "' --output '" + (dir / "late.ply").string() +
+                                  "' --points-only" + extra);
+    EXPECT_EQ(run.exit_code, 0) << run.err;
+    const Mesh cloud = ReadMesh(dir / "late.ply");
+    double sum = 0;
+    for (const auto& p : cloud.vertices_mm) sum += std::pow(tt.SignedDistanceToObjectMm(cv::Vec3d(p)), 2);
+    return std::sqrt(sum / std::max<size_t>(1, cloud.NumVertices()));
+  };
+  const double step_deg = tt.rig.turntable->step_deg;
+  const double without = late_rms(""), with = late_rms(" --turn-offset-deg " + std::to_string(10 * step_deg));
+  std::printf("scan started %.0f deg late: RMS %.3f mm without --turn-offset-deg, %.3f mm with it\n", 10 * step_deg,
+              without, with);
+  EXPECT_GT(without, 3.0);
+  EXPECT_LT(with, 0.5);
   // Errors: laser out of range (usage), missing folder (bad input), neither leaves a file.
   r = RunLasersnap("turntable " + common + " --output '" + (dir / "x.ply").string() + "' --laser 5");
   EXPECT_EQ(r.exit_code, 2) << r.err;
