@@ -10,7 +10,8 @@ add_executable(lasersnap
   cmd_calibrate_turntable.cc
   cmd_import_fabscan.cc
   cmd_capture.cc
-  cmd_scan_turntable.cc)
+  cmd_scan_turntable.cc
+  cmd_refine_lasers.cc)
 target_link_libraries(lasersnap PRIVATE
   lasersnap_core lasersnap_calib lasersnap_io lasersnap_sim lasersnap_turntable lasersnap_hw)
 target_compile_options(lasersnap PRIVATE ${LASERSNAP_WARNINGS})

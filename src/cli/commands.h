@@ -19,6 +19,7 @@ int RunCalibrateTurntable(int argc, char** argv);
 int RunImportFabscan(int argc, char** argv);
 int RunCapture(int argc, char** argv);
 int RunScanTurntable(int argc, char** argv);
+int RunRefineLasers(int argc, char** argv);
 
 // In SPEC order, then extensions.
 inline constexpr Command kCommands[] = {
@@ -33,6 +34,8 @@ inline constexpr Command kCommands[] = {
     {"import-fabscan", "rig file from a FabScanPi calibration", RunImportFabscan},
     {"scan-turntable", "run a whole turntable scan: home, lasers, step, capture, mesh",
      RunScanTurntable},
+    {"refine-lasers", "make the two lasers of a turntable agree: measure, refine the laser-1 plane",
+     RunRefineLasers},
 };
 
 }  // namespace lasersnap::cli
