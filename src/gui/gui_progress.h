@@ -7,8 +7,10 @@
 
 #include <atomic>
 #include <chrono>
+#include <exception>
 #include <functional>
 
+#include "lasersnap/core/error.h"
 #include "lasersnap/core/progress.h"
 
 namespace lasersnap::gui {
@@ -30,5 +32,26 @@ class GuiProgressSink : public ProgressSink {
   std::atomic<bool> cancel_requested_{false};
   std::atomic<std::chrono::steady_clock::rep> cancel_ticks_{0};
 };
+
+// Runs a worker job's body: Cancelled sets outcome.cancelled; a lasersnap::Error or any other
+// exception becomes outcome.error (shown as a dialog) with its exit code. `what` names the job
+// in the message for an exception that is not a std::exception.
+template <typename Outcome, typename Body>
+void RunCatchingErrors(Outcome& outcome, const char* what, Body&& body) {
+  try {
+    body();
+  } catch (const Cancelled&) {
+    outcome.cancelled = true;
+  } catch (const Error& e) {
+    outcome.error = QString::fromStdString(e.what());
+    outcome.exit_code = static_cast<int>(e.code());
+  } catch (const std::exception& e) {
+    outcome.error = QString::fromStdString(e.what());
+    outcome.exit_code = static_cast<int>(ExitCode::kOther);
+  } catch (...) {
+    outcome.error = QStringLiteral("unexpected failure in the ") + QString::fromUtf8(what);
+    outcome.exit_code = static_cast<int>(ExitCode::kOther);
+  }
+}
 
 }  // namespace lasersnap::gui

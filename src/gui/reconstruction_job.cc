@@ -21,7 +21,7 @@ JobOutcome RunJob(const JobRequest& request, const std::shared_ptr<GuiProgressSi
   outcome.job_id = job_id;
   outcome.kind = request.kind;
   const auto start = std::chrono::steady_clock::now();
-  try {
+  RunCatchingErrors(outcome, "reconstruction", [&] {
     if (request.kind == JobKind::kFromLabels && request.previous) {
       auto result = std::make_shared<ReconstructionResult>(*request.previous);
       ReconstructFromLabels(*result, request.texture_bgr, request.rig, request.options,
@@ -33,18 +33,7 @@ JobOutcome RunJob(const JobRequest& request, const std::shared_ptr<GuiProgressSi
           request.laser_bgr, request.texture_bgr, request.rig, request.options, sink.get()));
       outcome.result = std::move(result);
     }
-  } catch (const Cancelled&) {
-    outcome.cancelled = true;
-  } catch (const Error& e) {
-    outcome.error = QString::fromStdString(e.what());
-    outcome.exit_code = static_cast<int>(e.code());
-  } catch (const std::exception& e) {
-    outcome.error = QString::fromStdString(e.what());
-    outcome.exit_code = static_cast<int>(ExitCode::kOther);
-  } catch (...) {
-    outcome.error = QStringLiteral("unexpected failure in the reconstruction");
-    outcome.exit_code = static_cast<int>(ExitCode::kOther);
-  }
+  });
   // A job that finished its last stage just as Cancel() came in still counts as cancelled:
   // the user asked for it not to be shown.
   if (sink->IsCancelRequested()) {

@@ -159,7 +159,7 @@ TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiPr
   TurntableOutcome outcome;
   outcome.job_id = job_id;
   const auto start = Clock::now();
-  try {
+  RunCatchingErrors(outcome, "turntable scan", [&] {
     double begin = 0.0;
     if (request.hardware) {
       begin = 0.5;
@@ -228,18 +228,7 @@ TurntableOutcome RunJob(TurntableJobRequest request, const std::shared_ptr<GuiPr
     outcome.stage_ms.emplace_back("topology check", MsSince(t0));
     outcome.mesh = std::move(mesh);
     ReportProgress(sink.get(), 1.0, "done");
-  } catch (const Cancelled&) {
-    outcome.cancelled = true;
-  } catch (const Error& e) {
-    outcome.error = QString::fromStdString(e.what());
-    outcome.exit_code = static_cast<int>(e.code());
-  } catch (const std::exception& e) {
-    outcome.error = QString::fromStdString(e.what());
-    outcome.exit_code = static_cast<int>(ExitCode::kOther);
-  } catch (...) {
-    outcome.error = QStringLiteral("unexpected failure in the turntable scan");
-    outcome.exit_code = static_cast<int>(ExitCode::kOther);
-  }
+  });
   if (sink->IsCancelRequested()) {
     outcome.cancelled = true;
     outcome.error.clear();
