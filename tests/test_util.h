@@ -30,17 +30,23 @@ inline std::string ReadWholeFile(const std::filesystem::path& p) {
   return ss.str();
 }
 
-// Runs `lasersnap ARGS` through /bin/sh (args are pasted as given; quote paths yourself).
+// A path in single quotes for /bin/sh. Built with append, not operator+: GCC 12 reports a false
+// -Wrestrict on chains of + at -O3 (bug 105329).
+inline std::string ShellQuote(const std::filesystem::path& p) {
+  std::string q(1, '\'');
+  q.append(p.string()).push_back('\'');
+  return q;
+}
+
+// Runs `lasersnap ARGS` through /bin/sh (args are pasted as given; quote paths with ShellQuote).
 inline CommandResult RunLasersnap(const std::string& args) {
   namespace fs = std::filesystem;
   static int counter = 0;
   const fs::path dir = fs::temp_directory_path();
   const std::string tag = std::to_string(::getpid()) + "_" + std::to_string(counter++);
   const fs::path out = dir / ("ls_out_" + tag), err = dir / ("ls_err_" + tag);
-  // Built with append, not operator+: GCC 12 reports a false -Wrestrict on chains of + at -O3.
-  std::string cmd;
-  cmd.append("'").append(LasersnapExe().string()).append("' ").append(args);
-  cmd.append(" </dev/null >'").append(out.string()).append("' 2>'").append(err.string()).append("'");
+  std::string cmd = ShellQuote(LasersnapExe());
+  cmd.append(" ").append(args).append(" </dev/null >").append(ShellQuote(out)).append(" 2>").append(ShellQuote(err));
   const int status = std::system(cmd.c_str());
   CommandResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);

@@ -1,6 +1,7 @@
 // The calibrate-camera command end to end on files rendered by the virtual
 // rig: exit codes, reports, written files, and no output on failure (SPEC section 4).
-// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
+// GCC 12 reports false -Wrestrict errors on this file's std::string operator+ chains at -O3
+// (GCC bug 105329).
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wrestrict"
 #endif
@@ -14,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "../test_util.h"
+#include "cli_camera.h"
 #include "lasersnap/calib/camera_calibration.h"
 #include "lasersnap/io/rig_file.h"
 #include "lasersnap/sim/calib_targets.h"
@@ -25,25 +27,13 @@ using test::RunLasersnap;
 using test::ScratchDir;
 namespace fs = std::filesystem;
 
-// Quoted path for the shell (built with append: GCC 12 warns falsely on "'" + string).
-std::string Q(const fs::path& p) {
-  std::string q(1, '\'');
-  q.append(p.string());
-  q.push_back('\'');
-  return q;
-}
-
-CameraIntrinsics TrueCamera() {
-  CameraIntrinsics cam = MakePrototypeRig().camera;
-  cam.camera_matrix = cv::Matx33d(1061.0, 0, 321.7, 0, 1059.0, 238.4, 0, 0, 1);
-  cam.distortion = {-0.09, 0.12, 0.0006, -0.0004, 0.0};
-  return cam;
-}
+const auto Q = test::ShellQuote;
+using test::TrueCliCamera;
 
 TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
   ScratchDir dir("calcam");
   fs::create_directories(dir / "photos");
-  const CameraIntrinsics cam = TrueCamera();
+  const CameraIntrinsics cam = TrueCliCamera();
   const sim::PlanarTarget target = sim::MakeCheckerboardTarget(9, 6, 15.0);
   const auto poses = sim::RandomBoardPoses(target, cam, 9, 99, 330.0, 520.0, 40.0, 20.0);
   for (size_t i = 0; i < poses.size(); ++i) {
@@ -74,7 +64,7 @@ TEST(CalibrateCameraCli, WritesCameraFileAndNamesPhotosToRetake) {
 
 TEST(CalibrateCameraCli, CharucoBoard) {
   ScratchDir dir("calcam_charuco");
-  const CameraIntrinsics cam = TrueCamera();
+  const CameraIntrinsics cam = TrueCliCamera();
   // The board the user printed, drawn by the same code the detector uses.
   const auto r0 = RunLasersnap("calibrate-camera --help");
   ASSERT_EQ(r0.exit_code, 0);

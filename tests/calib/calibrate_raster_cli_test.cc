@@ -1,9 +1,5 @@
 // The calibrate-raster command end to end on files rendered by the virtual
 // rig: exit codes, reports, written files, and no output on failure (SPEC section 4).
-// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wrestrict"
-#endif
 
 #include <cstdio>
 #include <fstream>
@@ -14,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "../test_util.h"
+#include "cli_camera.h"
 #include "lasersnap/io/rig_file.h"
 #include "lasersnap/sim/calib_targets.h"
 
@@ -24,31 +21,19 @@ using test::RunLasersnap;
 using test::ScratchDir;
 namespace fs = std::filesystem;
 
-// Quoted path for the shell (built with append: GCC 12 warns falsely on "'" + string).
-std::string Q(const fs::path& p) {
-  std::string q(1, '\'');
-  q.append(p.string());
-  q.push_back('\'');
-  return q;
-}
-
-CameraIntrinsics TrueCamera() {
-  CameraIntrinsics cam = MakePrototypeRig().camera;
-  cam.camera_matrix = cv::Matx33d(1061.0, 0, 321.7, 0, 1059.0, 238.4, 0, 0, 1);
-  cam.distortion = {-0.09, 0.12, 0.0006, -0.0004, 0.0};
-  return cam;
-}
+const auto Q = test::ShellQuote;
+using test::TrueCliCamera;
 
 Rig PlainRig() {
   Rig rig = MakePrototypeRig();
-  rig.camera = TrueCamera();
+  rig.camera = TrueCliCamera();
   rig.camera.distortion.assign(5, 0.0);
   return rig;
 }
 
 Rig TrueRig() {
   Rig rig = MakePrototypeRig();
-  rig.camera = TrueCamera();
+  rig.camera = TrueCliCamera();
   return rig;
 }
 
@@ -72,7 +57,7 @@ class CalibrateRasterCli : public ::testing::Test {
  protected:
   void SetUp() override {
     Rig camera_only;
-    camera_only.camera = TrueCamera();
+    camera_only.camera = TrueCliCamera();
     WriteRigFile(camera_only, dir_ / "camera.yml");
     camera_only.camera.distortion.assign(5, 0.0);
     WriteRigFile(camera_only, dir_ / "camera_plain.yml");

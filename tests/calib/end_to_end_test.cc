@@ -1,10 +1,6 @@
 // End to end (issue 4): simulate the wall, calibrate the elevation angles, simulate an object,
 // reconstruct it with the calibrated rig and with the true rig, and compare both with the
 // analytic ground truth. The calibrated rig must be as good as the true one.
-// GCC 12 reports false -Wrestrict errors on std::string operator+ at -O3 (GCC bug 105329).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wrestrict"
-#endif
 
 #include <cstdio>
 

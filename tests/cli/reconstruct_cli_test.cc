@@ -30,7 +30,7 @@ class ReconstructCli : public ::testing::Test {
     sim::WriteRasterShot(shot, dir_->path(), ".png", false);
   }
   static void TearDownTestSuite() { delete dir_; }
-  static std::string P(const std::string& name) { return "'" + (dir_->path() / name).string() + "'"; }
+  static std::string P(const std::string& name) { return test::ShellQuote(dir_->path() / name); }
   static std::string Inputs() {
     return "--laser " + P("laser.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml");
   }

@@ -16,12 +16,7 @@ using test::ScratchDir;
 
 // Command lines built by appending (GCC 12 at -O3 flags "'" + std::string with a false
 // -Wrestrict positive).
-std::string Quote(const fs::path& p) {
-  std::string s(1, '\'');
-  s.append(p.string());
-  s.push_back('\'');
-  return s;
-}
+const auto Quote = test::ShellQuote;
 std::string Join(std::initializer_list<std::string> parts) {
   std::string s;
   for (const std::string& part : parts) s.append(part);

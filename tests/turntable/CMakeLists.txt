@@ -16,7 +16,6 @@ lasersnap_test(turntable calib_refine_virtual SRCS calib_refine_virtual_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
 lasersnap_test(turntable calib_cli SRCS calib_cli_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
-target_compile_options(test_turntable_calib_cli PRIVATE -Wno-restrict)  # GCC 12 bug 105329 on this file's operator+ chains
 lasersnap_test(turntable refine_lasers_cli SRCS refine_lasers_cli_test.cc
   DEPS lasersnap_turntable lasersnap_sim lasersnap_io)
 add_dependencies(test_turntable_refine_lasers_cli lasersnap)

@@ -26,7 +26,7 @@ double AngleDeg(cv::Vec3d a, cv::Vec3d b) {
   return std::acos(std::clamp(std::abs(a.dot(b)), 0.0, 1.0)) * 180.0 / CV_PI;
 }
 
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
+const auto Q = test::ShellQuote;
 
 class CalibrateTurntableCli : public ::testing::Test {
  protected:

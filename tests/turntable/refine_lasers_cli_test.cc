@@ -20,11 +20,7 @@ namespace fs = std::filesystem;
 using test::RunLasersnap;
 using test::ScratchDir;
 
-std::string Quoted(const fs::path& p) {
-  std::string q(1, '\'');
-  q.append(p.string()).push_back('\'');
-  return q;
-}
+const auto Quoted = test::ShellQuote;
 
 TEST(RefineLasersCli, PerturbedLaser1PlaneComesBack) {
   ScratchDir dir("refine");
