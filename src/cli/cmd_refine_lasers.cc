@@ -9,6 +9,7 @@
 #include "args.h"
 #include "cli_progress.h"
 #include "commands.h"
+#include "frame_args.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/io/atomic_file.h"
 #include "lasersnap/io/rig_file.h"
@@ -31,12 +32,8 @@ int RunRefineLasers(int argc, char** argv) {
       .Option("rig", "RIG.yml", "rig file with two laser_planes and turntable", true)
       .Option("output", "RIG.yml", "rig file to write with the refined laser-1 plane", true)
       .Option("split-column", "U", "laser 0's line lies right of column U, laser 1's left of it")
-      .Flag("find-turn-offset", "search and refine the start angle of the laser-1 turn")
-      .Option("threshold", "N", "laser peak threshold, 0-255", false, "30")
-      .Option("roi-radius-mm", "R", "keep points within R of the axis", false, "80")
-      .Option("roi-min-height-mm", "H", "keep points higher than H above the table", false, "2.0")
-      .Option("roi-max-height-mm", "H", "keep points lower than H", false, "300")
-      .Flag("no-undistort", "do not undistort the line pixels (as FabScanPi)")
+      .Flag("find-turn-offset", "search and refine the start angle of the laser-1 turn");
+  AddFrameOptions(args)
       .Option("json-report", "FILE", "write the agreement before and after and the changes as JSON");
   if (!args.Parse(argc, argv)) return 0;
   const std::string output = args.Get("output");
@@ -55,11 +52,7 @@ int RunRefineLasers(int argc, char** argv) {
   auto scan = [&](int laser, const std::string& option) {
     turntable::ScanOptions o;
     o.points_only = true;
-    o.frame.undistort = undistort;
-    o.frame.line.threshold = args.GetDouble("threshold");
-    o.frame.roi.radius_mm = args.GetDouble("roi-radius-mm");
-    o.frame.roi.min_height_mm = args.GetDouble("roi-min-height-mm");
-    o.frame.roi.max_height_mm = args.GetDouble("roi-max-height-mm");
+    ReadFrameOptions(args, o.frame);
     o.lasers = {split == 0 ? turntable::LaserView{laser, 0, 0}
                            : (laser == 0 ? turntable::LaserView{0, split, 0} : turntable::LaserView{1, 0, split})};
     o.Check();

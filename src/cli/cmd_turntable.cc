@@ -8,6 +8,7 @@
 #include "args.h"
 #include "cli_progress.h"
 #include "commands.h"
+#include "frame_args.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/io/atomic_file.h"
 #include "lasersnap/io/mesh_io.h"
@@ -30,13 +31,8 @@ int RunTurntable(int argc, char** argv) {
       .Option("color-frames", "DIR", "laser-off frames (same count and order) for point colours")
       .Flag("points-only", "write the merged points (PLY) instead of a surface")
       .Option("surface", "METHOD", "alpha-wrap (watertight by construction) or poisson", false, "alpha-wrap")
-      .Flag("flat-base", "close the bottom with a flat base so the print stands")
-      .Option("threshold", "N", "laser peak threshold, 0-255", false, "30")
-      .Option("roi-radius-mm", "R", "keep points within R of the axis", false, "80")
-      .Option("roi-min-height-mm", "H", "keep points higher than H above the table (drops the table)", false, "2.0")
-      .Option("roi-max-height-mm", "H", "keep points lower than H", false, "300")
-      .Flag("no-roi", "keep every triangulated point")
-      .Flag("no-undistort", "do not undistort the line pixels (as FabScanPi)")
+      .Flag("flat-base", "close the bottom with a flat base so the print stands");
+  AddFrameOptions(args)
       .Option("frame-stride", "N", "use every n-th frame", false, "1")
       .Option("turn-offset-deg", "A", "the table had already turned A degrees at the first frame (a laser "
               "scanned in a turn of its own, as laser 1 of FabScanPi)", false, "0")
@@ -55,12 +51,7 @@ int RunTurntable(int argc, char** argv) {
 
   turntable::ScanOptions options;
   options.points_only = points_only;
-  options.frame.line.threshold = args.GetDouble("threshold");
-  options.frame.roi.radius_mm = args.GetDouble("roi-radius-mm");
-  options.frame.roi.min_height_mm = args.GetDouble("roi-min-height-mm");
-  options.frame.roi.max_height_mm = args.GetDouble("roi-max-height-mm");
-  options.frame.roi.enabled = !args.Has("no-roi");
-  options.frame.undistort = !args.Has("no-undistort");
+  ReadFrameOptions(args, options.frame);
   options.frame_stride = args.GetInt("frame-stride");
   options.allow_rescale = args.Has("allow-rescale");
   options.surface.method = turntable::ParseSurfaceMethod(args.Get("surface"));
