@@ -24,6 +24,15 @@ void Build(const std::vector<cv::Point2d>& points, Delaunay& dt) {
   dt.insert(input.begin(), input.end());  // spatially sorted insertion
 }
 
+std::vector<cv::Vec3i> FiniteFaces(const Delaunay& dt) {
+  std::vector<cv::Vec3i> faces;
+  faces.reserve(static_cast<size_t>(dt.number_of_faces()));
+  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
+    faces.emplace_back(f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info());
+  }
+  return faces;
+}
+
 // The vertex (0-2) at the smallest angle of a triangle if that angle is below the limit and no
 // edge is longer than max_edge; -1 otherwise. The smallest angle is opposite the shortest edge,
 // so one cosine decides it, without acos.
@@ -42,15 +51,11 @@ int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) 
 }
 }  // namespace
 
+
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
   Delaunay dt;
   Build(points, dt);
-  std::vector<cv::Vec3i> faces;
-  faces.reserve(static_cast<size_t>(dt.number_of_faces()));
-  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
-    faces.emplace_back(f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info());
-  }
-  return faces;
+  return FiniteFaces(dt);
 }
 
 struct EditableDelaunay2D::Impl {
@@ -85,14 +90,7 @@ void EditableDelaunay2D::Insert(const cv::Point2d& p, int id) {
   impl_->hint = v->face();
 }
 
-std::vector<cv::Vec3i> EditableDelaunay2D::Faces() const {
-  std::vector<cv::Vec3i> faces;
-  faces.reserve(static_cast<size_t>(impl_->dt.number_of_faces()));
-  for (auto f = impl_->dt.finite_faces_begin(); f != impl_->dt.finite_faces_end(); ++f) {
-    faces.emplace_back(f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info());
-  }
-  return faces;
-}
+std::vector<cv::Vec3i> EditableDelaunay2D::Faces() const { return FiniteFaces(impl_->dt); }
 
 std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
                                                const std::vector<int>& line_id, double min_angle_rad,
