@@ -33,3 +33,6 @@ find_package(VTK 9.1 REQUIRED COMPONENTS FiltersCore RenderingCore CommonDataMod
 lasersnap_gui_test(turntable_panel)
 target_link_libraries(test_gui_turntable_panel PRIVATE lasersnap_turntable
                       VTK::FiltersCore VTK::RenderingCore VTK::CommonDataModel)
+# Their capture dock and turntable dock drive simulated devices on pseudo-terminals (see
+# tests/hw/CMakeLists.txt): one at a time with the hw tests that do the same.
+set_tests_properties(gui/main_window gui/turntable_panel PROPERTIES RESOURCE_LOCK pseudo_terminals)

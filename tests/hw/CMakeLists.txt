@@ -19,3 +19,10 @@ lasersnap_test(hw capture SRCS capture_test.cc DEPS lasersnap_hw lasersnap_sim l
 lasersnap_test(hw turntable_board SRCS turntable_board_test.cc DEPS lasersnap_hw TIMEOUT 120)
 lasersnap_test(hw scan_turntable SRCS scan_turntable_test.cc
                DEPS lasersnap_hw lasersnap_sim lasersnap_io lasersnap_turntable TIMEOUT 600)
+
+# These tests put simulated controllers and boards on pseudo-terminals. A test that unplugs a
+# device closes the pty master while the client still holds the slave and its flock, and the
+# kernel may hand the same /dev/pts number to a test running alongside, which then finds the port
+# "busy" (seen once: hw/scan_turntable next to hw/capture under ASan, ctest -j2). One at a time.
+set_tests_properties(hw/raster_protocol hw/capture hw/turntable_board hw/scan_turntable
+                     PROPERTIES RESOURCE_LOCK pseudo_terminals)
