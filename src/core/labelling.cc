@@ -18,6 +18,7 @@
 //     order are dropped.
 //  5. The top-most labelled line is line 0 (the paper's assumption).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -70,6 +71,162 @@ double NominalSpacingPx(const Rig& rig) {
   }
   std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
   return rig.camera.fy() * d[d.size() / 2];
+}
+
+
+// 6. Surface continuity (beyond the paper). The image rules above see only rows; a fragment
+// near a rim or in a dim patch can still sit one or two lines off, which puts it ~Z^2 s / (f d)
+// (about 10 mm at 45 cm) in front of or behind the surface its neighbours describe. Each
+// segment is triangulated (Eq. 1) under its own id and under ids up to two lines away, and its
+// depth in every column is compared with the depth the neighbouring lines predict there: the
+// nearest trusted lines above and below, interpolated, or two on one side, extrapolated. An id
+// agrees in a column when it lands within half the depth step between two lines.
+//  - Segments longer than kTrustedLength carry the skeleton and are trusted; shorter ones must
+//    be vouched for by trusted neighbours (at least kMinAgreeing columns) and become trusted in
+//    turn, so a chain of fragments down a rim is verified outward from the solid lines. What no
+//    trusted line vouches for is dropped, not guessed: a fragment stack beside a silhouette (a
+//    far surface seen past the rim) agrees with itself under one wrong offset.
+//  - A segment whose neighbours clearly prefer another id takes it.
+// Depths use the pinhole model without undistortion: neighbours a few pixels apart share the
+// distortion, and only their difference matters.
+struct SurfaceCheck {
+  int moved = 0, dropped = 0;
+};
+
+SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
+                                    const std::vector<std::vector<Entry>>& columns, const Rig& rig,
+                                    int top, std::vector<int>& label, std::vector<bool>& labelled) {
+  SurfaceCheck result;
+  const RasterParams& raster = *rig.raster;
+  const int num_lines = static_cast<int>(raster.elevation_angles_deg.size());
+  std::vector<double> tan_theta(num_lines);
+  for (int i = 0; i < num_lines; ++i) tan_theta[i] = std::tan(raster.elevation_angles_deg[i] * CV_PI / 180.0);
+  const double fy = rig.camera.fy(), cy = rig.camera.cy();
+  auto depth = [&](float v, int id) {  // Eq. (1): Z = (d - a tan) / (y_n + tan)
+    const double y = (v - cy) / fy;
+    return (raster.baseline_d_mm - raster.offset_a_mm * tan_theta[id]) / (y + tan_theta[id]);
+  };
+  constexpr int kMaxOffset = 2;
+  constexpr int kMaxCheckedLength = 80;  // peaks; longer segments are only ever trusted
+  constexpr int kTrustedLength = 24;
+  constexpr int kMinAgreeing = 3;
+  const int num_segments = static_cast<int>(segments.size());
+  auto length = [&](int s) { return static_cast<int>(segments[s].peaks.size()); };
+  std::vector<char> trusted(num_segments);
+  for (int s = 0; s < num_segments; ++s) trusted[s] = labelled[s] && length(s) > kTrustedLength;
+
+  struct Votes {
+    std::array<int, 2 * kMaxOffset + 1> agree{};  // index k + kMaxOffset: id + k agrees
+    int columns = 0;                                // columns with a prediction
+  };
+  auto vote = [&](int s) {
+    Votes votes;
+    const int id = label[s] - top;
+    struct Near {
+      float v = 0.f;
+      int id = -1;
+      double z = 0.0;
+    };
+    auto usable = [&](const Entry& e, Near& n) {
+      if (e.segment == s || !trusted[e.segment]) return false;
+      n.id = label[e.segment] - top;
+      // Only near lines: the surface between p and a line many rows away may bend.
+      if (n.id < 0 || n.id >= num_lines || std::abs(n.id - id) > 3) return false;
+      n.v = e.v;
+      n.z = depth(e.v, n.id);
+      return true;
+    };
+    auto along = [](const Near& a, const Near& b, float v) { return a.z + (b.z - a.z) * (v - a.v) / (b.v - a.v); };
+    for (const LinePeak& p : segments[s].peaks) {
+      const auto& col = columns[p.u];
+      // The two nearest trusted peaks above p in its column, and below.
+      std::array<Near, 2> above{}, below{};
+      int num_above = 0, num_below = 0;
+      const auto first_below = std::lower_bound(col.begin(), col.end(), p.v,
+                                                [](const Entry& e, float v) { return e.v < v; });
+      for (auto it = first_below; it != col.begin() && num_above < 2;) {
+        --it;
+        if (usable(*it, above[num_above])) ++num_above;
+      }
+      for (auto it = first_below; it != col.end() && num_below < 2; ++it) {
+        if (it->v > p.v && usable(*it, below[num_below])) ++num_below;
+      }
+      // Locally planar across the lines: linear in the row between the neighbours above and
+      // below, else extrapolated from two on one side (a receding surface, like the lower half
+      // of a ball, changes depth steadily from line to line; one neighbour alone would pull
+      // p's id toward its own depth).
+      double z_expected;
+      if (num_above >= 1 && num_below >= 1) z_expected = along(above[0], below[0], p.v);
+      else if (num_above == 2) z_expected = along(above[1], above[0], p.v);
+      else if (num_below == 2) z_expected = along(below[0], below[1], p.v);
+      else continue;
+      const int above_id = num_above ? above[0].id : -1, below_id = num_below ? below[0].id : num_lines;
+      bool any = false;
+      for (int k = -kMaxOffset; k <= kMaxOffset; ++k) {
+        const int i = id + k;
+        if (i < 0 || i >= num_lines || i <= above_id || i >= below_id) continue;  // lines never cross
+        any = true;
+        const double z = depth(p.v, i);
+        const double step = std::abs(depth(p.v, i + 1 < num_lines ? i + 1 : i - 1) - z);
+        if (std::abs(z - z_expected) < 0.5 * step) ++votes.agree[k + kMaxOffset];
+      }
+      votes.columns += any;
+    }
+    return votes;
+  };
+  auto best_offset = [&](const Votes& votes) {
+    int best = kMaxOffset;
+    for (int k = 0; k < 2 * kMaxOffset + 1; ++k) {
+      if (votes.agree[k] > votes.agree[best]) best = k;
+    }
+    return best - kMaxOffset;
+  };
+
+  // Fragments, verified outward from the trusted lines.
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (int s = 0; s < num_segments; ++s) {
+      if (!labelled[s] || trusted[s]) continue;
+      const Votes votes = vote(s);
+      const int k = best_offset(votes);
+      const int own = votes.agree[kMaxOffset], best = votes.agree[k + kMaxOffset];
+      if (own >= kMinAgreeing && own >= best) {
+        trusted[s] = true;
+        changed = true;
+      } else if (k != 0 && best >= kMinAgreeing && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns) {
+        label[s] += k;
+        trusted[s] = true;
+        changed = true;
+        ++result.moved;
+      }
+    }
+  }
+  for (int s = 0; s < num_segments; ++s) {
+    if (labelled[s] && !trusted[s]) {
+      labelled[s] = false;
+      ++result.dropped;
+    }
+  }
+  // Longer segments: moved when their neighbours clearly prefer another id, dropped when no id
+  // reconciles them with their neighbours.
+  for (int s = 0; s < num_segments; ++s) {
+    if (!labelled[s] || length(s) <= kTrustedLength || length(s) > kMaxCheckedLength) continue;
+    trusted[s] = false;  // not its own witness
+    const Votes votes = vote(s);
+    trusted[s] = true;
+    if (votes.columns < 4) continue;
+    const int k = best_offset(votes);
+    const int own = votes.agree[kMaxOffset], best = votes.agree[k + kMaxOffset];
+    if (k != 0 && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns) {
+      label[s] += k;
+      ++result.moved;
+    } else if (best < 0.2 * votes.columns) {
+      labelled[s] = false;
+      trusted[s] = false;
+      ++result.dropped;
+    }
+  }
+  return result;
 }
 
 }  // namespace
@@ -438,6 +595,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (top == INT32_MAX) {
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");
+  }
+  if (options.check_surface_continuity) {
+    const SurfaceCheck check = CheckSurfaceContinuity(segments, columns, rig, top, label, labelled);
+    if (check.moved > 0) enforce_order();
   }
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;

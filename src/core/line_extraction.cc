@@ -259,21 +259,30 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         const float other_peak =
             s_other.at<float>(v, u) - LocalBackground(s_other, v, u, options.background_half_window_px);
         if (other_peak > max_other * (peak - bg)) return;
-        // Width at half height above the background of a wider window: a broad blob raises
-        // the near background with it and would look narrow against it.
-        const float bg_wide = LocalBackground(s, v, u, static_cast<int>(2 * max_width));
-        const float half = bg_wide + 0.5f * (peak - bg_wide);
+        // Width at half height above the dips on either side of the peak: the nearest local
+        // minima of the profile up and down the column. A broad blob has no dip near its top
+        // and comes out wide; lines squeezed to ~4 px on a bright ramp (a rim seen at a grazing
+        // angle, where the wide-window background lies far below the dips) stay narrow. Lines
+        // closer than about 3 px lose their dips, merge into one broad profile and are rejected
+        // with the blobs: their centres are too biased by the neighbours to triangulate.
+        const int reach = static_cast<int>(2 * max_width);
+        int r_up = v, r_down = v;
+        while (r_up > 0 && v - r_up < reach && s.at<float>(r_up - 1, u) <= s.at<float>(r_up, u)) --r_up;
+        while (r_down + 1 < s.rows && r_down - v < reach && s.at<float>(r_down + 1, u) <= s.at<float>(r_down, u)) ++r_down;
+        const float dip = std::max(s.at<float>(r_up, u), s.at<float>(r_down, u));
+        // The dips must be real: the peak stands the threshold above the shallower of them
+        // (speckle on a broad blob makes dips of the noise's size, which the threshold is
+        // estimated well above).
+        if (peak - dip < threshold) return;
+        const float half = dip + 0.5f * (peak - dip);
         float left = 0.f, right = 0.f;
         {
-          // Lines squeezed closer than about 3 px (a rim seen at a grazing angle) merge into
-          // one broad profile here and are rejected with the blobs: their centres are too biased
-          // by the neighbours to triangulate (measured: ids and depth go wrong there).
           int r = v;
-          while (r > 0 && s.at<float>(r - 1, u) > half && v - r < 2 * max_width) --r;
+          while (r > r_up && s.at<float>(r - 1, u) > half) --r;
           const float a = s.at<float>(std::max(r - 1, 0), u), b = s.at<float>(r, u);
           left = (v - r) + (b > a ? (b - half) / (b - a) : 0.f);
           r = v;
-          while (r + 1 < s.rows && s.at<float>(r + 1, u) > half && r - v < 2 * max_width) ++r;
+          while (r < r_down && s.at<float>(r + 1, u) > half) ++r;
           const float c = s.at<float>(std::min(r + 1, s.rows - 1), u), d = s.at<float>(r, u);
           right = (r - v) + (d > c ? (d - half) / (d - c) : 0.f);
         }
@@ -281,8 +290,15 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         if (width > max_width) return;
         // Sub-pixel centre: a Gaussian (log-parabola) through the three background-subtracted
         // samples; exact for a Gaussian line profile, which blur and the 3x3 kernel preserve.
-        const double a = std::max(1e-3f, up[u] - bg), b = std::max(1e-3f, peak - bg),
-                     c = std::max(1e-3f, down[u] - bg);
+        // The background under the line is the straight run between the two dips: on a ramp
+        // (shading, or a brighter neighbour line close by) a flat background would pull the
+        // centre toward the brighter side.
+        const float dip_up = s.at<float>(r_up, u), dip_down = s.at<float>(r_down, u);
+        auto background_at = [&](int r) {
+          return r_down > r_up ? dip_up + (dip_down - dip_up) * static_cast<float>(r - r_up) / (r_down - r_up) : bg;
+        };
+        const double a = std::max(1e-3f, up[u] - background_at(v - 1)), b = std::max(1e-3f, peak - background_at(v)),
+                     c = std::max(1e-3f, down[u] - background_at(v + 1));
         const double la = std::log(a), lb = std::log(b), lc = std::log(c);
         const double denom = la - 2.0 * lb + lc;
         double delta = denom < -1e-9 ? 0.5 * (la - lc) / denom : 0.0;

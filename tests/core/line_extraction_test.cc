@@ -95,6 +95,67 @@ TEST(LineExtraction, RejectsWhiteHighlightsAndBroadBlobs) {
   }
 }
 
+// A rim seen at a grazing angle: lines squeezed to 4 px on a steep brightness ramp (shading,
+// and the albedo normalisation lifting a darker patch). The wide-window background lies far
+// below the dips between the lines there; each line must still be found, centred on itself.
+// Lines 2 px apart have no dips left and are rejected rather than centred between two.
+TEST(LineExtraction, SqueezedLinesOnABrightRampAreFoundAndMergedOnesRejected) {
+  std::vector<double> squeezed;
+  for (double v = 60.3; v < 100; v += 4.1) squeezed.push_back(v);
+  std::vector<double> merged;
+  for (double v = 160.2; v < 190; v += 2.0) merged.push_back(v);
+  std::vector<double> all = squeezed;
+  all.insert(all.end(), merged.begin(), merged.end());
+  cv::Mat img = DrawLines(all, 0.0, 120, 10, 0.0);
+  for (int v = 0; v < img.rows; ++v) {
+    for (int u = 0; u < img.cols; ++u) {
+      auto& px = img.at<cv::Vec3b>(v, u);
+      px[2] = cv::saturate_cast<uchar>(px[2] + 1.5 * std::max(0, v - 40));  // +60 over the squeezed band
+    }
+  }
+  // The threshold is given: this image has no noise population to estimate it from, and
+  // the test is about the width test, not the threshold.
+  LineExtractionOptions options;
+  options.threshold = 10.0;
+  const LinePeaks peaks = ExtractLinePeaks(img, options);
+  size_t found = 0, merged_peaks = 0;
+  double sum2 = 0;
+  for (int u = 5; u < 315; ++u) {
+    for (const LinePeak& p : peaks.columns[u]) {
+      if (p.v > 150) {
+        ++merged_peaks;
+        continue;
+      }
+      double nearest = 1e9;
+      for (double r : squeezed) nearest = std::abs(p.v - r) < std::abs(nearest) ? p.v - r : nearest;
+      ASSERT_LT(std::abs(nearest), 1.0) << "u " << u << " v " << p.v;
+      sum2 += nearest * nearest;
+      ++found;
+    }
+  }
+  EXPECT_GT(found, 0.98 * squeezed.size() * 310);
+  EXPECT_LT(std::sqrt(sum2 / found), 0.15);
+  EXPECT_LT(merged_peaks, 0.02 * merged.size() * 310);
+}
+
+// A broad blob with speckle on it has shallow dips near its top; they must not make it a line.
+TEST(LineExtraction, SpeckledBroadBlobIsRejected) {
+  cv::Mat img = DrawLines({50}, 0.0, 180, 10, 0.0);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> speckle(0.f, 6.f);
+  for (int v = 0; v < 240; ++v) {
+    for (int u = 100; u < 300; ++u) {
+      const float blob = 150.f * std::exp(-0.5f * ((v - 150) * (v - 150)) / 36.f);
+      img.at<cv::Vec3b>(v, u)[2] = cv::saturate_cast<uchar>(img.at<cv::Vec3b>(v, u)[2] + blob + speckle(rng));
+    }
+  }
+  size_t blob_peaks = 0;
+  for (const auto& col : ExtractLinePeaks(img, LineExtractionOptions{}).columns) {
+    for (const LinePeak& p : col) blob_peaks += std::abs(p.v - 150) < 12;
+  }
+  EXPECT_LT(blob_peaks, 0.02 * 200);
+}
+
 TEST(LineExtraction, GreenLaserChannel) {
   const cv::Mat img = DrawLines({70.4}, 0.0, 150, 5, 0.0, /*channel=*/1);
   LineExtractionOptions opt;

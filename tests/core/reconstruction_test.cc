@@ -60,7 +60,7 @@ double TexcoordError(const Mesh& mesh, const sim::Scene& scene, const Rig& rig) 
 }
 
 Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
-                std::vector<double> distortion = {}) {
+                std::vector<double> distortion = {}, bool surface_check = true) {
   const auto scene = sim::MakeScene(scene_name);
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 3;
@@ -68,6 +68,7 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
   const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
   ReconstructionOptions options;
   options.holes.enabled = fill_holes;
+  options.labels.check_surface_continuity = surface_check;
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   Metrics m;
@@ -102,18 +103,19 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.16, 0.92, 0.84, false}},
+      {"head/clean", {0.3, 0.13, 0.92, 0.87, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
-      {"sphere/realistic", {0.4, 0.004, 0.86, 0.995, false}},
-      {"pot/realistic", {0.4, 0.005, 0.88, 0.994, false}},
+      {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
+      {"pot/realistic", {0.4, 0.003, 0.92, 0.995, false}},
       {"head/realistic", {0.4, 0.12, 0.90, 0.90, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.23, 0.70, 0.80, false}},
+      {"head/harsh", {1.0, 0.23, 0.66, 0.79, false}},
+      {"pot/harsh", {1.0, 0.02, 0.50, 0.98, false}},
   };
   return bounds;
 }
@@ -158,6 +160,19 @@ TEST(Reconstruction, LensDistortionIsUndone) {
   EXPECT_LE(m.rms_mm, 0.4);
   EXPECT_LE(m.over_4mm, 0.002);
   EXPECT_LE(m.texcoord_px, 0.5);
+}
+
+// Labelling step 6: fragments at the grazing lower rim of the ball sit between lines squeezed
+// below detection and get ids one to nine lines off from the image rules alone; the depth
+// check against the neighbouring lines drops or moves them.
+TEST(Reconstruction, SurfaceContinuityCheckRemovesWrongFragments) {
+  const Metrics without = Measure("sphere", "harsh", true, {}, false);
+  const Metrics with = Measure("sphere", "harsh", true, {}, true);
+  EXPECT_GT(without.over_4mm, 0.01);
+  EXPECT_LT(with.over_4mm, 0.5 * without.over_4mm);
+  EXPECT_GT(with.ids_right, without.ids_right);
+  // The price: area. Under harsh imaging 84 % of the ball is covered without the check (8 % of
+  // it more than 4 mm off), 64 % with it; the scene's guard below holds the latter.
 }
 
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {

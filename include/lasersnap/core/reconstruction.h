@@ -95,6 +95,9 @@ struct LabelOptions {
   // 0 = derive from the rig (depths at which the whole raster fits in the image, +-12 %).
   double min_working_depth_mm = 0.0;
   double max_working_depth_mm = 0.0;
+  // Beyond the paper: short segments whose depth disagrees with the lines above and below them
+  // are moved to the id that agrees, or dropped (labelling.cc, step 6).
+  bool check_surface_continuity = true;
   void Check() const;
 };
 
