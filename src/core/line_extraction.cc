@@ -311,6 +311,16 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     for (const LinePeak& p : band) result.columns[p.u].push_back(p);
   }
   // Bands are in row order, so each column is already sorted by v.
+  if (normalize) {
+    // The texture under each peak, for the segments to cut lines at silhouettes.
+    for (auto& col : result.columns) {
+      for (LinePeak& p : col) {
+        const int r = std::clamp(static_cast<int>(std::lround(p.v)), 1, texture_bgr.rows - 2);
+        p.albedo = (texture_bgr.at<cv::Vec3b>(r - 1, p.u)[ch] + texture_bgr.at<cv::Vec3b>(r, p.u)[ch] +
+                    texture_bgr.at<cv::Vec3b>(r + 1, p.u)[ch]) / 3.0f;
+      }
+    }
+  }
   return result;
 }
 

@@ -9,7 +9,7 @@ namespace lasersnap {
 
 void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
-      smoothing_half_window < 0) {
+      smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1)) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -53,6 +53,47 @@ void SmoothAlongSegment(Segment& seg, int h) {
     smoothed[i] = seg.peaks[i].v;
   }
   for (int i = 0; i < n; ++i) seg.peaks[i].v = smoothed[i];
+}
+
+// Cuts a chain where the mean texture level of the two peaks before a step and the two after
+// it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
+// cut). Cuts before the smoothing, so no fit reaches across a silhouette.
+constexpr float kMaxDipRatio = 0.7f;
+
+std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio) {
+  std::vector<Segment> out;
+  out.reserve(segments.size());
+  for (Segment& seg : segments) {
+    const auto& p = seg.peaks;
+    const int n = static_cast<int>(p.size());
+    int start = 0;
+    for (int i = 1; i + 1 < n; ++i) {
+      if (i < 2) continue;
+      const float before = 0.5f * (p[i - 2].albedo + p[i - 1].albedo);
+      const float after = 0.5f * (p[i].albedo + p[i + 1].albedo);
+      const float lo = std::min(before, after), hi = std::max(before, after);
+      // The laser line itself fades into a silhouette from both sides (grazing light on the
+      // near surface, the far one's line cut off): a dip of its brightness at the step.
+      bool dip = false;
+      if (i >= 5 && i + 4 < n) {
+        const float left = std::max({p[i - 5].intensity, p[i - 4].intensity, p[i - 3].intensity});
+        const float right = std::max({p[i + 2].intensity, p[i + 3].intensity, p[i + 4].intensity});
+        const float here = std::min(p[i - 1].intensity, p[i].intensity);
+        dip = here < kMaxDipRatio * std::min(left, right) && p[i].u - p[i - 1].u > 1;
+      }
+      if ((lo > 0.f && hi > max_ratio * lo) || dip) {
+        out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});
+        start = i;
+        ++i;  // the next step shares these peaks
+      }
+    }
+    if (start == 0) {
+      out.push_back(std::move(seg));
+    } else {
+      out.push_back(Segment{{p.begin() + start, p.end()}, -1});
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -115,6 +156,7 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
               [](const Open& a, const Open& b) { return a.last_v < b.last_v; });
     open.swap(next_open);
   }
+  if (options.max_albedo_ratio > 0) segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio);
   std::vector<Segment> kept;
   kept.reserve(segments.size());
   for (Segment& s : segments) {

@@ -1,4 +1,5 @@
 // Paper 4.1 on images with known line positions: sub-pixel centres, threshold, rejections.
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -172,6 +173,31 @@ TEST(Segments, LinesBecomeOneSegmentEach) {
   const std::vector<Segment> segs = GroupIntoSegments(peaks, SegmentOptions{});
   ASSERT_EQ(segs.size(), 3u);
   for (const Segment& s : segs) EXPECT_GE(s.peaks.size(), 310u);
+}
+
+// A line running from a bright surface onto a darker one (the grazing flank of a nearer
+// surface beside a silhouette, in the texture photo) is cut there; a gentle ramp is not.
+TEST(Segments, LinesAreCutWhereTheTextureUnderThemJumps) {
+  const cv::Mat laser = DrawLines({60, 120}, 0.0, 180, 12, 0.0);
+  cv::Mat texture(laser.size(), CV_8UC3);
+  for (int v = 0; v < texture.rows; ++v) {
+    for (int u = 0; u < texture.cols; ++u) {
+      const int level = v < 90 ? (u < 160 ? 160 : 80) : 80 + u / 4;  // a jump above, a ramp below
+      texture.at<cv::Vec3b>(v, u) = cv::Vec3b::all(static_cast<uchar>(level));
+    }
+  }
+  const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
+  std::vector<Segment> segs = GroupIntoSegments(peaks, SegmentOptions{});
+  ASSERT_EQ(segs.size(), 3u);
+  std::sort(segs.begin(), segs.end(), [](const Segment& a, const Segment& b) {
+    return std::make_pair(a.peaks[0].v > 90, a.first_u()) < std::make_pair(b.peaks[0].v > 90, b.first_u());
+  });
+  EXPECT_NEAR(segs[0].last_u(), 159, 1);
+  EXPECT_NEAR(segs[1].first_u(), 160, 1);
+  EXPECT_GE(segs[2].peaks.size(), 315u);
+  SegmentOptions no_cut;
+  no_cut.max_albedo_ratio = 0;
+  EXPECT_EQ(GroupIntoSegments(peaks, no_cut).size(), 2u);
 }
 
 }  // namespace

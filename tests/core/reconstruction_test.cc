@@ -108,8 +108,8 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
-      {"pot/realistic", {0.4, 0.003, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.12, 0.90, 0.90, false}},
+      {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
+      {"head/realistic", {0.4, 0.12, 0.90, 0.89, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},

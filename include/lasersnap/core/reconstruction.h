@@ -45,6 +45,8 @@ struct LinePeak {
   float v = 0.f;           // sub-pixel row of the line centre, pixels
   float intensity = 0.f;   // smoothed laser-channel value at the peak, 0-255
   float width_px = 0.f;    // full width at half maximum across the line
+  // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
+  float albedo = 0.f;
 };
 
 struct LinePeaks {
@@ -78,6 +80,11 @@ struct SegmentOptions {
   int max_column_gap = 2;         // a line may drop out for this many columns and go on
   // Local quadratic fit of the centres over +-n columns (0 = off): speckle jitter averages out.
   int smoothing_half_window = 4;
+  // Beyond the paper: a line is cut where the texture under it changes by more than this
+  // factor within a few columns (LinePeak::albedo). At the silhouette of a nearer surface (a
+  // nose, a cheek) the far surface's line ends where the near one's begins, often at the same
+  // row but several ids apart, and the texture photo shows the edge. 0 = off.
+  double max_albedo_ratio = 1.6;
   void Check() const;
 };
 
