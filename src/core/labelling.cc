@@ -17,6 +17,8 @@
 //  4. Lines never cross: ids must increase downwards in every column; segments that break the
 //     order are dropped.
 //  5. The top-most labelled line is line 0 (the paper's assumption).
+//  6. Beyond the paper, in 3D: short segments are triangulated under their id and compared in
+//     depth with the lines around them; they are kept, moved or dropped (CheckSurfaceContinuity).
 #include <algorithm>
 #include <array>
 #include <cmath>
