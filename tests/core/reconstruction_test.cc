@@ -89,8 +89,10 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
-// issue note: the head's nose-tip island (an occlusion that shifts lines by exactly the number
-// of lines it hides), the grazing rim of sphere and pot (lines squeezed below ~3 px).
+// issue note: on the head, nose, lips and cheek flanks sit two or one lines off (at their
+// silhouettes the far surface's line meets the near one's at the same row, and the laser
+// shadow above the nose counts as three line spacings where the id steps by one); on sphere
+// and pot, coverage stops short of the grazing rims, where the lines fade into the noise.
 struct Bounds {
   double rms_mm, over_4mm, coverage, ids_right;
   bool meets_issue_target;
