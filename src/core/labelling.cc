@@ -5,7 +5,11 @@
 // line is visible, numbers the segments there from the top and links extensions and islands by
 // interpolation. Here the same idea is cast as a small integer problem that uses every column:
 //  1. In every column, two vertically adjacent peaks say "the lower one is n lines below the
-//     upper one", with n = round(gap / local line spacing). Each column is one vote.
+//     upper one", with n = round(gap / local line spacing). Each column is one vote. Beyond
+//     the paper: across a laser shadow (no laser light on a surface the texture shows lit, in
+//     four columns or more) n = 1, since the planes that miss the far surface fall on the
+//     occluder; two peaks on either side of a texture edge and closer than a spacing (the
+//     silhouette under a nose) cast no vote.
 //  2. Votes between the same two segments are pooled; the relative ids come from a maximum
 //     spanning tree grown from the longest segment of the reference column, then from a robust
 //     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
@@ -39,19 +43,29 @@ void LabelOptions::Check() const {
   if (!(max_spacing_residual > 0.0 && max_spacing_residual < 0.5)) {
     ThrowUsage("max spacing residual must be in (0, 0.5)");
   }
+  if (!(max_vote_albedo_ratio == 0.0 || max_vote_albedo_ratio > 1.0)) {
+    ThrowUsage("max vote albedo ratio must be 0 (off) or above 1");
+  }
 }
 
 namespace {
 
+constexpr float kShadowVoteWeight = 2.0f;  // a shadow column outweighs two spacing columns
+constexpr int kMinShadowColumns = 4;       // fewer flagged columns between two lines are noise
 constexpr int kMaxStep = 6;  // at most this many missing lines between two adjacent peaks
 
 struct Entry {
   float v;
   int segment;
+  bool shadow_below = false;  // a laser shadow lies between this peak and the next one down
+  float albedo = 0.f;         // texture level under the peak, 0 = unknown
 };
 
 struct EdgeVotes {
   std::array<float, 2 * kMaxStep + 1> votes{};  // index n + kMaxStep: L_b - L_a = n
+  // Columns where a laser shadow separates the two, and what they would vote by spacing.
+  int shadow_columns = 0, shadow_sign = 1;
+  std::array<float, 2 * kMaxStep + 1> shadow_fallback{};
 };
 
 inline uint64_t Key(int a, int b) { return (static_cast<uint64_t>(a) << 32) | static_cast<uint32_t>(b); }
@@ -251,7 +265,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // Column index: peaks of every column, top first.
   std::vector<std::vector<Entry>> columns(width);
   for (int si = 0; si < num_segments; ++si) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si});
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo});
   }
   for (auto& c : columns) {
     std::sort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
@@ -334,16 +348,46 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           n = (m >= 1 && m <= kMaxStep && std::abs(r - m) <= options.max_spacing_residual) ? m : 0;
         }
       }
-      if (n == 0) continue;
-      int a = c[k].segment, b = c[k + 1].segment;
-      int signed_n = n;
-      if (a > b) {
-        std::swap(a, b);
-        signed_n = -n;
+      float weight = n > 0 ? 1.0f / n : 0.f;
+      // Two peaks on either side of a texture edge are likely on two surfaces, one hiding the
+      // other (the underside of a nose, dark in the texture, above the lit lip): the gap
+      // between them says nothing about how many lines the nearer one hides.
+      const float albedo_lo = std::min(c[k].albedo, c[k + 1].albedo);
+      const float albedo_hi = std::max(c[k].albedo, c[k + 1].albedo);
+      // (Only where the two lines look like neighbours, closer than a spacing and a bit: wider
+      // gaps at a texture edge are dark patches, and their votes count the hidden lines.)
+      if (options.max_vote_albedo_ratio > 0 && albedo_lo > 0 && albedo_hi > options.max_vote_albedo_ratio * albedo_lo &&
+          c[k + 1].v - c[k].v < 1.2f * spacing_at(u, 0.5f * (c[k].v + c[k + 1].v))) {
+        n = 0;
       }
+      // Across a laser shadow the id steps by one: the planes that miss the far surface fall
+      // on the occluder, whose top the camera (on the other side of the source) sees. Counting
+      // the shadow in line spacings would put the occluder's lines one or two ids too far.
+      const bool shadow = c[k].shadow_below && options.use_laser_shadows && c[k].segment != c[k + 1].segment;
+      if (n == 0 && !shadow) continue;
+      int a = c[k].segment, b = c[k + 1].segment;
+      const int sign = a < b ? 1 : -1;
+      if (a > b) std::swap(a, b);
       if (a == b) continue;
+      if (shadow) {
+        // Decided once all columns are in: a shadow is trusted only along a run of columns.
+        EdgeVotes& ev = votes[Key(a, b)];
+        ++ev.shadow_columns;
+        ev.shadow_sign = sign;  // the upper peak's segment is a: L_b - L_a = +1, else -1
+        if (n != 0) ev.shadow_fallback[sign * n + kMaxStep] += weight;
+        continue;
+      }
+      const int signed_n = sign * n;
       // Gaps of several lines are weaker evidence than a gap of one.
-      votes[Key(a, b)].votes[signed_n + kMaxStep] += 1.0f / n;
+      votes[Key(a, b)].votes[signed_n + kMaxStep] += weight;
+    }
+  }
+  for (auto& [key, ev] : votes) {
+    if (ev.shadow_columns == 0) continue;
+    if (ev.shadow_columns >= kMinShadowColumns) {
+      ev.votes[ev.shadow_sign + kMaxStep] += kShadowVoteWeight * ev.shadow_columns;
+    } else {
+      for (size_t i = 0; i < ev.votes.size(); ++i) ev.votes[i] += ev.shadow_fallback[i];
     }
   }
   std::vector<std::vector<Neighbour>> graph(num_segments);

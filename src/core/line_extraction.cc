@@ -73,10 +73,47 @@ void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background
   }
 }
 
+// Beyond the paper: gaps between two peaks of a column that are laser shadows. The source is
+// off the camera's centre, so a nearer surface hides the farther one behind it from some of
+// the planes; the texture photo (other light) shows that surface lit, the laser photo shows
+// no line on it. The labeller needs to know (labelling.cc): across a shadow the id steps by
+// one (the blocked planes fall on the occluder), whatever the gap's size in line spacings.
+void MarkLaserShadows(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture_bgr, int channel,
+                      float bright_level, float noise) {
+  constexpr float kMinLineHalfWidth = 2.0f;  // half-maximum width at least assumed for a line
+  constexpr int kMinShadowRows = 6;     // the shadow itself, between the two lines
+  constexpr float kMaxShadowRippleNoises = 3.0f;
+  constexpr float kMaxShadowRippleOfLine = 0.2f;
+  constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
+  for (int u = 0; u < static_cast<int>(peaks.columns.size()); ++u) {
+    auto& col = peaks.columns[u];
+    for (size_t k = 0; k + 1 < col.size(); ++k) {
+      // The lines' own tails reach about 1.5 half-maximum widths beyond their centres.
+      const int r0 = static_cast<int>(std::ceil(col[k].v + 1.5f * std::max(col[k].width_px, kMinLineHalfWidth)));
+      const int r1 = static_cast<int>(std::floor(col[k + 1].v - 1.5f * std::max(col[k + 1].width_px, kMinLineHalfWidth)));
+      if (r1 - r0 + 1 < kMinShadowRows) continue;
+      float lo = 1e9f, hi = -1e9f;
+      int lit = 0;
+      for (int r = r0; r <= r1; ++r) {
+        const float x = s.at<float>(r, u);
+        lo = std::min(lo, x);
+        hi = std::max(hi, x);
+        lit += texture_bgr.at<cv::Vec3b>(r, u)[channel] >= kMinLitAlbedo * bright_level;
+      }
+      // Flat to within the noise (a line too dim to detect still makes a bump), and lit.
+      // Flat also against the two lines' own height above it: in a dim photo the noise
+      // estimate takes in faint lines, and a gap of missed faint lines must not pass.
+      const float line_height = std::min(col[k].intensity, col[k + 1].intensity) - lo;
+      col[k].shadow_below = hi - lo < kMaxShadowRippleNoises * noise && hi - lo < kMaxShadowRippleOfLine * line_height &&
+                            lit >= 0.9 * (r1 - r0 + 1);
+    }
+  }
+}
+
 }  // namespace
 
 namespace {
-double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
+double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double* noise_out = nullptr) {
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
@@ -92,7 +129,10 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
       }
     }
   }
-  if (prominences.size() < 16) return 5.0;  // the paper's 5/255
+  if (prominences.size() < 16) {
+    if (noise_out) *noise_out = 1.25;
+    return 5.0;  // the paper's 5/255
+  }
   // Otsu on a histogram of log prominences: the two populations differ by a factor, and in
   // log scale neither swamps the other however many noise maxima the background holds.
   constexpr int kBins = 128;
@@ -130,6 +170,7 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background) {
     return static_cast<double>(v[v.size() / 2]);
   };
   const double noise = low.empty() ? 1.0 : std::max(0.5, median(low));
+  if (noise_out) *noise_out = noise;
   const double line = high.empty() ? 255.0 : median(high);
   // Well above the noise, but never above a good share of a typical line (dim lines on dark
   // albedo must survive).
@@ -220,10 +261,16 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   LinePeaks result;
   result.image_size = laser_bgr.size();
   const cv::Mat background = VerticalMinimum(s, options.background_half_window_px);
-  result.threshold_used = options.threshold ? *options.threshold
-                          : options.background_half_window_px == kBackgroundHalfWindow
-                              ? EstimatePeakThreshold(s, background)
-                              : EstimatePeakThreshold(s);
+  double noise = 0.0;  // prominence of the noise maxima between the lines, grey levels
+  if (options.threshold) {
+    result.threshold_used = *options.threshold;
+    noise = 0.25 * *options.threshold;
+  } else {
+    const cv::Mat estimate_background = options.background_half_window_px == kBackgroundHalfWindow
+                                            ? background
+                                            : VerticalMinimum(s, kBackgroundHalfWindow);
+    result.threshold_used = EstimatePeakThreshold(s, estimate_background, &noise);
+  }
   result.columns.assign(laser_bgr.cols, {});
   const float threshold = static_cast<float>(result.threshold_used);
   const float slope = static_cast<float>(options.slope_threshold);
@@ -312,7 +359,6 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   }
   // Bands are in row order, so each column is already sorted by v.
   if (normalize) {
-    // The texture under each peak, for the segments to cut lines at silhouettes.
     for (auto& col : result.columns) {
       for (LinePeak& p : col) {
         const int r = std::clamp(static_cast<int>(std::lround(p.v)), 1, texture_bgr.rows - 2);
@@ -320,6 +366,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
                     texture_bgr.at<cv::Vec3b>(r + 1, p.u)[ch]) / 3.0f;
       }
     }
+    MarkLaserShadows(result, s, texture_bgr, ch, bright, static_cast<float>(noise));
   }
   return result;
 }

@@ -79,7 +79,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
         const float left = std::max({p[i - 5].intensity, p[i - 4].intensity, p[i - 3].intensity});
         const float right = std::max({p[i + 2].intensity, p[i + 3].intensity, p[i + 4].intensity});
         const float here = std::min(p[i - 1].intensity, p[i].intensity);
-        dip = here < kMaxDipRatio * std::min(left, right) && p[i].u - p[i - 1].u > 1;
+        dip = here < kMaxDipRatio * std::min(left, right);
       }
       if ((lo > 0.f && hi > max_ratio * lo) || dip) {
         out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});

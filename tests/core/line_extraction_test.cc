@@ -175,6 +175,31 @@ TEST(Segments, LinesBecomeOneSegmentEach) {
   for (const Segment& s : segs) EXPECT_GE(s.peaks.size(), 310u);
 }
 
+// Laser shadows: lines at 40, 47, 54 and 80 on a lit surface; between 54 and 80 no laser light
+// reaches it. In columns 0-159 the texture shows the surface lit there (a shadow), in columns
+// 160-319 dark (a dark patch, 5 %). Only the first is a shadow.
+TEST(LineExtraction, ShadowsAreGapsWithoutLaserLightOnALitSurface) {
+  const cv::Mat laser = DrawLines({40, 47, 54, 80}, 0.0, 180, 12, 0.0);
+  cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(150, 150, 150));
+  texture(cv::Rect(160, 58, 160, 18)).setTo(cv::Scalar(8, 8, 8));
+  const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
+  int lit = 0, dark = 0;
+  for (int u = 5; u < 315; ++u) {
+    for (const LinePeak& p : peaks.columns[u]) {
+      EXPECT_NEAR(p.albedo, 150.f, 1.0f);
+      if (!p.shadow_below) continue;
+      ASSERT_NEAR(p.v, 54, 0.5) << "u " << u;
+      ++(u < 160 ? lit : dark);
+    }
+  }
+  EXPECT_GE(lit, 150);  // columns 5-159
+  EXPECT_EQ(dark, 0);
+  // Without a texture photo there is nothing to tell a shadow from a dark surface.
+  for (const auto& col : ExtractLinePeaks(laser, LineExtractionOptions{}).columns) {
+    for (const LinePeak& p : col) EXPECT_FALSE(p.shadow_below);
+  }
+}
+
 // A line running from a bright surface onto a darker one (the grazing flank of a nearer
 // surface beside a silhouette, in the texture photo) is cut there; a gentle ramp is not.
 TEST(Segments, LinesAreCutWhereTheTextureUnderThemJumps) {

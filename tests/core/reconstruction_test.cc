@@ -105,7 +105,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.13, 0.92, 0.87, false}},
+      {"head/clean", {0.3, 0.08, 0.92, 0.93, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
@@ -175,6 +175,44 @@ TEST(Reconstruction, SurfaceContinuityCheckRemovesWrongFragments) {
   EXPECT_GT(with.ids_right, without.ids_right);
   // The price: area. Under harsh imaging 84 % of the ball is covered without the check (8 % of
   // it more than 4 mm off), 64 % with it; the scene's guard below holds the latter.
+}
+
+// The laser shadow the head's nose casts on the face above it is found, and hardly any on the
+// planes, which have no occluder; across it the id steps by one, which puts the nose's lines
+// at their own ids instead of two further down.
+TEST(Reconstruction, LaserShadowAboveTheNoseIsFoundAndFixesTheNose) {
+  for (const std::string scene : {"plane", "tilted-plane"}) {
+    for (const std::string preset : {"clean", "realistic", "harsh"}) {
+      const auto sc = sim::MakeScene(scene);
+      sim::ImagingOptions imaging = sim::ImagingPreset(preset);
+      imaging.supersample = 3;
+      const sim::RasterShot shot = sim::RenderRasterShot(*sc, MakePrototypeRig(), imaging);
+      const LinePeaks peaks = ExtractLinePeaks(shot.laser_bgr, LineExtractionOptions{}, shot.texture_bgr);
+      int shadows = 0;
+      for (const auto& col : peaks.columns) {
+        for (const LinePeak& p : col) shadows += p.shadow_below;
+      }
+      // (A stray column or two under harsh imaging; a shadow needs four to count.)
+      EXPECT_LE(shadows, 2) << scene << "/" << preset;
+    }
+  }
+  const auto head = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("clean");
+  imaging.supersample = 3;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  const LinePeaks peaks = ExtractLinePeaks(shot.laser_bgr, LineExtractionOptions{}, shot.texture_bgr);
+  int above_nose = 0;
+  for (const auto& col : peaks.columns) {
+    for (const LinePeak& p : col) {
+      above_nose += p.shadow_below && p.u > 290 && p.u < 350 && p.v > 190 && p.v < 215;
+    }
+  }
+  EXPECT_GE(above_nose, 10);
+  ReconstructionOptions without;
+  without.labels.use_laser_shadows = false;
+  const ReconstructionResult r0 = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, without);
+  const ReconstructionResult r1 = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  EXPECT_GT(IdAccuracy(r1, *head, shot.rig), IdAccuracy(r0, *head, shot.rig) + 0.03);
 }
 
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {

@@ -45,6 +45,10 @@ struct LinePeak {
   float v = 0.f;           // sub-pixel row of the line centre, pixels
   float intensity = 0.f;   // smoothed laser-channel value at the peak, 0-255
   float width_px = 0.f;    // full width at half maximum across the line
+  // The rows between this peak and the next one down its column hold no laser light on a
+  // surface the texture photo shows lit: a laser shadow (cast by a nearer occluder, like the
+  // face above a nose), not a dark patch. Set only when a texture photo is given.
+  bool shadow_below = false;
   // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
   float albedo = 0.f;
 };
@@ -105,6 +109,11 @@ struct LabelOptions {
   // Beyond the paper: short segments whose depth disagrees with the lines above and below them
   // are moved to the id that agrees, or dropped (labelling.cc, step 6).
   bool check_surface_continuity = true;
+  // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
+  bool use_laser_shadows = true;
+  // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
+  // factor cast no vote (they lie on either side of a silhouette). 0 = off.
+  double max_vote_albedo_ratio = 1.6;
   void Check() const;
 };
 
