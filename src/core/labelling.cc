@@ -123,8 +123,11 @@ SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
     return (raster.baseline_d_mm - raster.offset_a_mm * tan_theta[id]) / (y + tan_theta[id]);
   };
   constexpr int kMaxOffset = 2;
-  constexpr int kMaxCheckedLength = 80;  // peaks; longer segments are only ever trusted
-  constexpr int kTrustedLength = 24;
+  // Lengths in peaks at 640 px width; larger photos have proportionally more peaks per line,
+  // and vote with every scale-th peak so that the counts (and the time) stay those of 640 px.
+  const int scale = std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0)));
+  const int kMaxCheckedLength = 80 * scale;  // longer segments are only ever trusted
+  const int kTrustedLength = 24 * scale;
   constexpr int kMinAgreeing = 3;
   const int num_segments = static_cast<int>(segments.size());
   auto length = [&](int s) { return static_cast<int>(segments[s].peaks.size()); };
@@ -153,7 +156,9 @@ SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
       return true;
     };
     auto along = [](const Near& a, const Near& b, float v) { return a.z + (b.z - a.z) * (v - a.v) / (b.v - a.v); };
-    for (const LinePeak& p : segments[s].peaks) {
+    const auto& peaks = segments[s].peaks;
+    for (size_t i = 0; i < peaks.size(); i += scale) {
+      const LinePeak& p = peaks[i];
       const auto& col = columns[p.u];
       // The two nearest trusted peaks above p in its column, and below.
       std::array<Near, 2> above{}, below{};
