@@ -34,6 +34,7 @@
 #include <Eigen/Sparse>
 
 #include "lasersnap/core/error.h"
+#include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
 
 namespace lasersnap {
@@ -105,22 +106,18 @@ double NominalSpacingPx(const Rig& rig) {
 //  - A segment whose neighbours clearly prefer another id takes it.
 // Depths use the pinhole model without undistortion: neighbours a few pixels apart share the
 // distortion, and only their difference matters.
-struct SurfaceCheck {
-  int moved = 0, dropped = 0;
-};
-
-SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
-                                    const std::vector<std::vector<Entry>>& columns, const Rig& rig,
-                                    int top, std::vector<int>& label, std::vector<bool>& labelled) {
-  SurfaceCheck result;
+// Returns the number of segments moved to another id (the caller re-checks the line order).
+int CheckSurfaceContinuity(const std::vector<Segment>& segments,
+                           const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
+                           std::vector<int>& label, std::vector<bool>& labelled) {
+  int moved = 0;
   const RasterParams& raster = *rig.raster;
   const int num_lines = static_cast<int>(raster.elevation_angles_deg.size());
   std::vector<double> tan_theta(num_lines);
   for (int i = 0; i < num_lines; ++i) tan_theta[i] = std::tan(raster.elevation_angles_deg[i] * CV_PI / 180.0);
   const double fy = rig.camera.fy(), cy = rig.camera.cy();
-  auto depth = [&](float v, int id) {  // Eq. (1): Z = (d - a tan) / (y_n + tan)
-    const double y = (v - cy) / fy;
-    return (raster.baseline_d_mm - raster.offset_a_mm * tan_theta[id]) / (y + tan_theta[id]);
+  auto depth = [&](float v, int id) {  // Eq. (1)
+    return RasterDepthFromTanMm((v - cy) / fy, tan_theta[id], raster.baseline_d_mm, raster.offset_a_mm);
   };
   constexpr int kMaxOffset = 2;
   // Lengths in peaks at 640 px width; larger photos have proportionally more peaks per line,
@@ -218,15 +215,12 @@ SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
         label[s] += k;
         trusted[s] = true;
         changed = true;
-        ++result.moved;
+        ++moved;
       }
     }
   }
   for (int s = 0; s < num_segments; ++s) {
-    if (labelled[s] && !trusted[s]) {
-      labelled[s] = false;
-      ++result.dropped;
-    }
+    if (!trusted[s]) labelled[s] = false;
   }
   // Longer segments: moved when their neighbours clearly prefer another id, dropped when no id
   // reconciles them with their neighbours.
@@ -240,14 +234,13 @@ SurfaceCheck CheckSurfaceContinuity(const std::vector<Segment>& segments,
     const int own = votes.agree[kMaxOffset], best = votes.agree[k + kMaxOffset];
     if (k != 0 && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns) {
       label[s] += k;
-      ++result.moved;
+      ++moved;
     } else if (best < 0.2 * votes.columns) {
       labelled[s] = false;
       trusted[s] = false;
-      ++result.dropped;
     }
   }
-  return result;
+  return moved;
 }
 
 }  // namespace
@@ -648,8 +641,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
                               "line must be visible and long enough");
   }
   if (options.check_surface_continuity) {
-    const SurfaceCheck check = CheckSurfaceContinuity(segments, columns, rig, top, label, labelled);
-    if (check.moved > 0) enforce_order();
+    if (CheckSurfaceContinuity(segments, columns, rig, top, label, labelled) > 0) enforce_order();
   }
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;

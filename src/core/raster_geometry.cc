@@ -9,8 +9,12 @@ namespace lasersnap {
 
 double RasterDepthMm(double y_normalized, double theta_rad, double baseline_d_mm,
                      double offset_a_mm) {
+  return RasterDepthFromTanMm(y_normalized, std::tan(theta_rad), baseline_d_mm, offset_a_mm);
+}
+
+double RasterDepthFromTanMm(double y_normalized, double tan_theta, double baseline_d_mm,
+                            double offset_a_mm) {
   // Eq. (1) with h/f = -y_n: Z = (a tan(theta) - d) / (h/f - tan(theta)).
-  const double tan_theta = std::tan(theta_rad);
   const double h_over_f = -y_normalized;
   const double denominator = h_over_f - tan_theta;
   if (std::abs(denominator) < 1e-12) return std::numeric_limits<double>::quiet_NaN();

@@ -55,11 +55,13 @@ void SmoothAlongSegment(Segment& seg, int h) {
   for (int i = 0; i < n; ++i) seg.peaks[i].v = smoothed[i];
 }
 
-// Cuts a chain where the mean texture level of the two peaks before a step and the two after
-// it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
-// cut). Cuts before the smoothing, so no fit reaches across a silhouette.
+// The line's brightness at a cut, at most this share of its level 3-5 peaks away either side.
 constexpr float kMaxDipRatio = 0.7f;
 
+// Cuts a chain where the mean texture level of the two peaks before a step and the two after
+// it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
+// cut), or where the line fades at the step. Cuts before the smoothing, so no fit reaches
+// across a silhouette.
 std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio) {
   std::vector<Segment> out;
   out.reserve(segments.size());
@@ -67,8 +69,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
     const auto& p = seg.peaks;
     const int n = static_cast<int>(p.size());
     int start = 0;
-    for (int i = 1; i + 1 < n; ++i) {
-      if (i < 2) continue;
+    for (int i = 2; i + 1 < n; ++i) {
       const float before = 0.5f * (p[i - 2].albedo + p[i - 1].albedo);
       const float after = 0.5f * (p[i].albedo + p[i + 1].albedo);
       const float lo = std::min(before, after), hi = std::max(before, after);

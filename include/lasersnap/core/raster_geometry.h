@@ -12,6 +12,9 @@ namespace lasersnap {
 // h/f = -y_n. Returns NaN when the ray is parallel to the plane.
 double RasterDepthMm(double y_normalized, double theta_rad, double baseline_d_mm,
                      double offset_a_mm);
+// The same with tan(theta) given: loops over many pixels and a few planes take the tangents once.
+double RasterDepthFromTanMm(double y_normalized, double tan_theta, double baseline_d_mm,
+                            double offset_a_mm);
 
 // Eq. (1)-(3): the 3D point in the camera frame (mm) for normalized undistorted coordinates.
 cv::Vec3d RasterPointInCam(const cv::Vec2d& xy_normalized, double theta_rad,

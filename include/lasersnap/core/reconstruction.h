@@ -87,7 +87,8 @@ struct SegmentOptions {
   // Beyond the paper: a line is cut where the texture under it changes by more than this
   // factor within a few columns (LinePeak::albedo). At the silhouette of a nearer surface (a
   // nose, a cheek) the far surface's line ends where the near one's begins, often at the same
-  // row but several ids apart, and the texture photo shows the edge. 0 = off.
+  // row but several ids apart, and the texture photo shows the edge. A line is also cut where
+  // it fades there (below 0.7 of its brightness a few columns either side). 0 = neither cut.
   double max_albedo_ratio = 1.6;
   void Check() const;
 };
