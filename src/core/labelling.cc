@@ -456,6 +456,9 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       Eigen::VectorXd x(n);
       for (int i = 0; i < n; ++i) x[i] = label[m[i]];
       const int anchor = local[roots[comp]];
+      // The pattern of the normal equations is the same in every iteration (only the weights
+      // change): the fill-reducing ordering and symbolic analysis are done once.
+      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
       for (int iter = 0; iter < 12; ++iter) {
         std::vector<Eigen::Triplet<double>> triplets;
         Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
@@ -484,7 +487,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
         }
         Eigen::SparseMatrix<double> a(n, n);
         a.setFromTriplets(triplets.begin(), triplets.end());
-        Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(a);
+        if (iter == 0) solver.analyzePattern(a);
+        solver.factorize(a);
         if (solver.info() != Eigen::Success) break;
         const Eigen::VectorXd next = solver.solve(rhs);
         if (solver.info() != Eigen::Success) break;
