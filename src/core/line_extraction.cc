@@ -2,8 +2,8 @@
 // pairs top/bottom, top-left/bottom-right, top-right/bottom-left, then (beyond the paper) a
 // sub-pixel centre per peak and rejection of bright things that are not laser lines.
 #include <algorithm>
+#include <array>
 #include <cmath>
-#include <mutex>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -85,29 +85,32 @@ void MarkLaserShadows(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture
   constexpr float kMaxShadowRippleNoises = 3.0f;
   constexpr float kMaxShadowRippleOfLine = 0.2f;
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
-  for (int u = 0; u < static_cast<int>(peaks.columns.size()); ++u) {
-    auto& col = peaks.columns[u];
-    for (size_t k = 0; k + 1 < col.size(); ++k) {
-      // The lines' own tails reach about 1.5 half-maximum widths beyond their centres.
-      const int r0 = static_cast<int>(std::ceil(col[k].v + 1.5f * std::max(col[k].width_px, kMinLineHalfWidth)));
-      const int r1 = static_cast<int>(std::floor(col[k + 1].v - 1.5f * std::max(col[k + 1].width_px, kMinLineHalfWidth)));
-      if (r1 - r0 + 1 < kMinShadowRows) continue;
-      float lo = 1e9f, hi = -1e9f;
-      int lit = 0;
-      for (int r = r0; r <= r1; ++r) {
-        const float x = s.at<float>(r, u);
-        lo = std::min(lo, x);
-        hi = std::max(hi, x);
-        lit += texture_bgr.at<cv::Vec3b>(r, u)[channel] >= kMinLitAlbedo * bright_level;
+  // Columns are independent: ranges of them on all cores.
+  cv::parallel_for_(cv::Range(0, static_cast<int>(peaks.columns.size())), [&](const cv::Range& range) {
+    for (int u = range.start; u < range.end; ++u) {
+      auto& col = peaks.columns[u];
+      for (size_t k = 0; k + 1 < col.size(); ++k) {
+        // The lines' own tails reach about 1.5 half-maximum widths beyond their centres.
+        const int r0 = static_cast<int>(std::ceil(col[k].v + 1.5f * std::max(col[k].width_px, kMinLineHalfWidth)));
+        const int r1 = static_cast<int>(std::floor(col[k + 1].v - 1.5f * std::max(col[k + 1].width_px, kMinLineHalfWidth)));
+        if (r1 - r0 + 1 < kMinShadowRows) continue;
+        float lo = 1e9f, hi = -1e9f;
+        int lit = 0;
+        for (int r = r0; r <= r1; ++r) {
+          const float x = s.at<float>(r, u);
+          lo = std::min(lo, x);
+          hi = std::max(hi, x);
+          lit += texture_bgr.at<cv::Vec3b>(r, u)[channel] >= kMinLitAlbedo * bright_level;
+        }
+        // Flat to within the noise (a line too dim to detect still makes a bump), and lit.
+        // Flat also against the two lines' own height above it: in a dim photo the noise
+        // estimate takes in faint lines, and a gap of missed faint lines must not pass.
+        const float line_height = std::min(col[k].intensity, col[k + 1].intensity) - lo;
+        col[k].shadow_below = hi - lo < kMaxShadowRippleNoises * noise && hi - lo < kMaxShadowRippleOfLine * line_height &&
+                              lit >= 0.9 * (r1 - r0 + 1);
       }
-      // Flat to within the noise (a line too dim to detect still makes a bump), and lit.
-      // Flat also against the two lines' own height above it: in a dim photo the noise
-      // estimate takes in faint lines, and a gap of missed faint lines must not pass.
-      const float line_height = std::min(col[k].intensity, col[k + 1].intensity) - lo;
-      col[k].shadow_below = hi - lo < kMaxShadowRippleNoises * noise && hi - lo < kMaxShadowRippleOfLine * line_height &&
-                            lit >= 0.9 * (r1 - r0 + 1);
     }
-  }
+  });
 }
 
 }  // namespace
@@ -117,18 +120,28 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
-  std::vector<float> prominences;
-  prominences.reserve(static_cast<size_t>(s.rows) * 8);
-  // Subsample columns: the statistics need thousands of maxima, not all of them.
+  // Subsample columns: the statistics need thousands of maxima, not all of them. Collected in
+  // bands of rows on all cores; only the set matters (medians and a histogram), not its order.
   const int col_step = std::max(1, s.cols / 160);
-  for (int v = 1; v + 1 < s.rows; ++v) {
-    for (int u = 0; u < s.cols; u += col_step) {
-      const float m = s.at<float>(v, u);
-      if (m >= s.at<float>(v - 1, u) && m > s.at<float>(v + 1, u)) {
-        prominences.push_back(m - background.at<float>(v, u));
+  const int num_bands = std::max(1, std::min(8, s.rows / 64));
+  std::vector<std::vector<float>> band_prominences(num_bands);
+  cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const int v0 = std::max(1, band * s.rows / num_bands), v1 = std::min(s.rows - 1, (band + 1) * s.rows / num_bands);
+      std::vector<float>& out = band_prominences[band];
+      for (int v = v0; v < v1; ++v) {
+        const float* up = s.ptr<float>(v - 1);
+        const float* mid = s.ptr<float>(v);
+        const float* down = s.ptr<float>(v + 1);
+        const float* bg = background.ptr<float>(v);
+        for (int u = 0; u < s.cols; u += col_step) {
+          if (mid[u] >= up[u] && mid[u] > down[u]) out.push_back(mid[u] - bg[u]);
+        }
       }
     }
-  }
+  });
+  std::vector<float> prominences;
+  for (const auto& band : band_prominences) prominences.insert(prominences.end(), band.begin(), band.end());
   if (prominences.size() < 16) {
     if (noise_out) *noise_out = 1.25;
     return 5.0;  // the paper's 5/255
@@ -200,14 +213,22 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     // The bright level: 95th percentile of the texture's laser channel, from a histogram.
     // Four interleaved counters: neighbouring pixels often share a level, and one counter
     // would chain every increment on the previous one.
-    std::array<std::array<int, 256>, 4> sub_hist{};
-    for (int r = 0; r < texture_bgr.rows; ++r) {
-      const uchar* row = texture_bgr.ptr<uchar>(r);
-      for (int c = 0; c < texture_bgr.cols; ++c) ++sub_hist[c & 3][row[3 * c + ch]];
-    }
+    // Bands of rows on all cores, summed after.
+    const int num_hist_bands = std::max(1, std::min(8, texture_bgr.rows / 64));
+    std::vector<std::array<std::array<int, 256>, 4>> sub_hist(num_hist_bands);
+    cv::parallel_for_(cv::Range(0, num_hist_bands), [&](const cv::Range& range) {
+      for (int band = range.start; band < range.end; ++band) {
+        auto& h = sub_hist[band];
+        for (auto& counters : h) counters.fill(0);
+        for (int r = band * texture_bgr.rows / num_hist_bands; r < (band + 1) * texture_bgr.rows / num_hist_bands; ++r) {
+          const uchar* row = texture_bgr.ptr<uchar>(r);
+          for (int c = 0; c < texture_bgr.cols; ++c) ++h[c & 3][row[3 * c + ch]];
+        }
+      }
+    });
     std::array<int, 256> hist{};
-    for (int level = 0; level < 256; ++level) {
-      hist[level] = sub_hist[0][level] + sub_hist[1][level] + sub_hist[2][level] + sub_hist[3][level];
+    for (const auto& h : sub_hist) {
+      for (int level = 0; level < 256; ++level) hist[level] += h[0][level] + h[1][level] + h[2][level] + h[3][level];
     }
     const int target = static_cast<int>(0.95 * texture_bgr.total());
     int bright_level = 255;
@@ -350,7 +371,15 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         const double denom = la - 2.0 * lb + lc;
         double delta = denom < -1e-9 ? 0.5 * (la - lc) / denom : 0.0;
         delta = std::clamp(delta, -0.5, 0.5);
-        out.push_back(LinePeak{u, static_cast<float>(v + delta), peak, width});
+        LinePeak found{u, static_cast<float>(v + delta), peak, width};
+        if (normalize) {
+          // The texture's level under the line (its three rows), for the segments' and the
+          // labeller's texture-edge tests.
+          const int r = std::clamp(static_cast<int>(std::lround(found.v)), 1, texture_bgr.rows - 2);
+          found.albedo = (texture_bgr.at<cv::Vec3b>(r - 1, u)[ch] + texture_bgr.at<cv::Vec3b>(r, u)[ch] +
+                          texture_bgr.at<cv::Vec3b>(r + 1, u)[ch]) / 3.0f;
+        }
+        out.push_back(found);
       });
     }
   });
@@ -359,13 +388,6 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   }
   // Bands are in row order, so each column is already sorted by v.
   if (normalize) {
-    for (auto& col : result.columns) {
-      for (LinePeak& p : col) {
-        const int r = std::clamp(static_cast<int>(std::lround(p.v)), 1, texture_bgr.rows - 2);
-        p.albedo = (texture_bgr.at<cv::Vec3b>(r - 1, p.u)[ch] + texture_bgr.at<cv::Vec3b>(r, p.u)[ch] +
-                    texture_bgr.at<cv::Vec3b>(r + 1, p.u)[ch]) / 3.0f;
-      }
-    }
     MarkLaserShadows(result, s, texture_bgr, ch, bright, static_cast<float>(noise));
   }
   return result;
