@@ -365,12 +365,14 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         auto background_at = [&](int r) {
           return r_down > r_up ? dip_up + (dip_down - dip_up) * static_cast<float>(r - r_up) / (r_down - r_up) : bg;
         };
-        const double a = std::max(1e-3f, up[u] - background_at(v - 1)), b = std::max(1e-3f, peak - background_at(v)),
-                     c = std::max(1e-3f, down[u] - background_at(v + 1));
-        const double la = std::log(a), lb = std::log(b), lc = std::log(c);
-        const double denom = la - 2.0 * lb + lc;
-        double delta = denom < -1e-9 ? 0.5 * (la - lc) / denom : 0.0;
-        delta = std::clamp(delta, -0.5, 0.5);
+        const float a = std::max(1e-3f, up[u] - background_at(v - 1)), b = std::max(1e-3f, peak - background_at(v)),
+                    c = std::max(1e-3f, down[u] - background_at(v + 1));
+        // In logs relative to the centre sample: two single-precision logarithms, not three
+        // double ones (they were a tenth of the extraction's instructions).
+        const float la = std::log(a / b), lc = std::log(c / b);
+        const float denom = la + lc;
+        float delta = denom < -1e-6f ? 0.5f * (la - lc) / denom : 0.f;
+        delta = std::clamp(delta, -0.5f, 0.5f);
         LinePeak found{u, static_cast<float>(v + delta), peak, width};
         if (normalize) {
           // The texture's level under the line (its three rows), for the segments' and the
