@@ -100,6 +100,35 @@ TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {
 namespace lasersnap {
 namespace {
 
+// The triangulation is built along a Hilbert order with hinted insertion: it must still be
+// Delaunay (no point strictly inside a triangle's circumcircle), cover every distinct point,
+// and keep the lowest id of duplicate points whatever the order of insertion.
+TEST(Delaunay2D, IsDelaunayAndKeepsTheLowestIdOfDuplicates) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> coord(0.0, 100.0);
+  std::vector<cv::Point2d> pts(600);
+  for (auto& p : pts) p = {coord(rng), coord(rng)};
+  pts[400] = pts[17];
+  pts[599] = pts[17];
+  pts[450] = pts[451];  // the copy comes first here
+  const std::vector<cv::Vec3i> faces = Delaunay2D(pts);
+  std::set<int> used;
+  for (const cv::Vec3i& f : faces) {
+    for (int k = 0; k < 3; ++k) used.insert(f[k]);
+    const cv::Point2d a = pts[f[0]], b = pts[f[1]], c = pts[f[2]];
+    // Counter-clockwise, as documented.
+    ASSERT_GT((b - a).cross(c - a), 0.0);
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const cv::Point2d pa = a - pts[i], pb = b - pts[i], pc = c - pts[i];
+      const double in_circle = pa.dot(pa) * pb.cross(pc) - pb.dot(pb) * pa.cross(pc) + pc.dot(pc) * pa.cross(pb);
+      ASSERT_LE(in_circle, 1e-6) << "point " << i << " inside the circumcircle of a face";
+    }
+  }
+  EXPECT_EQ(used.size(), 597u);  // 600 points, three of them copies
+  EXPECT_TRUE(used.count(17) && used.count(450));
+  EXPECT_FALSE(used.count(400) || used.count(599) || used.count(451));
+}
+
 // The mesh's triangulation is edited (outliers out, filled samples in) rather than rebuilt: the
 // result must be the Delaunay triangulation of the final point set (unique for random points).
 TEST(EditableDelaunay, EditsEqualANewTriangulation) {
