@@ -26,6 +26,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <numeric>
 #include <queue>
@@ -241,6 +242,80 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     }
   }
   return moved;
+}
+
+// Integer polish of the robust fit (beyond the paper). The IRLS minimises sum_e w_e |L_b - L_a
+// - n_e| over real labels; rounding can leave a whole block of lines (say the lower half of a
+// nose, held together by long agreeing votes) one id off when the L1 optimum is flat between
+// two integers, and the per-segment majority below cannot move a block. Here blocks are the
+// segments joined by satisfied votes of at least kRigidWeight; each block is shifted by the
+// whole number (up to +-2) that lowers the integer cost most, one move at a time, until no
+// move lowers it. Measured on the realistic head at a cut where this happened: cost 259.6 as
+// rounded, 256.7 with the lower nose one id up, where its true ids are.
+void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                     std::vector<int>& label) {
+  constexpr float kRigidWeight = 3.0f;
+  constexpr int kMaxShift = 2;
+  constexpr int kMaxMoves = 64;
+  const int n = static_cast<int>(graph.size());
+  auto valid = [&](int a, int b) {
+    return label[a] != INT32_MIN && label[b] != INT32_MIN && component[a] == component[b];
+  };
+  for (int move = 0; move < kMaxMoves; ++move) {
+    // Blocks: union-find over strong satisfied votes.
+    std::vector<int> parent(n);
+    std::iota(parent.begin(), parent.end(), 0);
+    std::function<int(int)> find = [&](int x) { return parent[x] == x ? x : parent[x] = find(parent[x]); };
+    for (int a = 0; a < n; ++a) {
+      for (const Neighbour& nb : graph[a]) {
+        if (nb.other > a && valid(a, nb.other) && nb.weight >= kRigidWeight &&
+            label[nb.other] - label[a] == nb.step) {
+          parent[find(a)] = find(nb.other);
+        }
+      }
+    }
+    // Cost change of shifting each block by d: only the votes that leave the block change.
+    std::unordered_map<int, std::array<double, 2 * kMaxShift + 1>> delta;
+    std::unordered_map<int, int> block_size;
+    for (int a = 0; a < n; ++a) {
+      if (label[a] == INT32_MIN) continue;
+      const int ra = find(a);
+      ++block_size[ra];
+      auto& d = delta[ra];
+      for (const Neighbour& nb : graph[a]) {
+        if (!valid(a, nb.other) || find(nb.other) == ra) continue;
+        // Vote L_other - L_a = step; shifting a's block by s changes the residual by -s.
+        const int res = label[nb.other] - label[a] - nb.step;
+        for (int k = 0; k <= 2 * kMaxShift; ++k) {
+          const int shift = k - kMaxShift;
+          d[k] += nb.weight * (std::abs(res - shift) - std::abs(res));
+        }
+      }
+    }
+    // The block whose best shift lowers the cost most; the main component's largest block
+    // stays put (it anchors the numbering), ties leave things as they are.
+    int best_block = -1, best_shift = 0;
+    double best_gain = 1e-6;
+    int anchor = -1;
+    for (const auto& [root, size] : block_size) {
+      if (anchor < 0 || size > block_size[anchor] || (size == block_size[anchor] && root < anchor)) anchor = root;
+    }
+    for (const auto& [root, d] : delta) {
+      if (root == anchor) continue;
+      for (int k = 0; k <= 2 * kMaxShift; ++k) {
+        if (k == kMaxShift) continue;
+        if (-d[k] > best_gain || (-d[k] == best_gain && best_block >= 0 && root < best_block)) {
+          best_gain = -d[k];
+          best_block = root;
+          best_shift = k - kMaxShift;
+        }
+      }
+    }
+    if (best_block < 0) return;
+    for (int a = 0; a < n; ++a) {
+      if (label[a] != INT32_MIN && find(a) == best_block) label[a] += best_shift;
+    }
+  }
 }
 
 }  // namespace
@@ -525,6 +600,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
   };
   refine();
+  if (options.move_rigid_blocks) {
+    MoveRigidBlocks(graph, component, label);
+    refine();
+  }
 
   // Main component: the one of the reference column's root; the others are islands.
   const int main_comp = component[roots.front()];

@@ -9,7 +9,8 @@ namespace lasersnap {
 
 void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
-      smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1)) {
+      smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
+      !(min_valley_ratio >= 0 && min_valley_ratio < 1)) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -57,12 +58,29 @@ void SmoothAlongSegment(Segment& seg, int h) {
 
 // The line's brightness at a cut, at most this share of its level 3-5 peaks away either side.
 constexpr float kMaxDipRatio = 0.7f;
+// A texture valley is judged only where both sides are lit (at least this share of the bright
+// level under the lines): on a dark patch the texture's noise makes valleys of its own.
+constexpr float kMinValleySideOfBright = 0.3f;
+
+// The bright level of the texture under the lines: the 95th percentile of the peaks' levels.
+float BrightAlbedo(const std::vector<Segment>& segments) {
+  std::vector<float> levels;
+  for (const Segment& seg : segments) {
+    for (const LinePeak& p : seg.peaks) levels.push_back(p.albedo);
+  }
+  if (levels.empty()) return 0.f;
+  const auto k = levels.begin() + static_cast<std::ptrdiff_t>(levels.size() * 95 / 100);
+  std::nth_element(levels.begin(), k, levels.end());
+  return *k;
+}
 
 // Cuts a chain where the mean texture level of the two peaks before a step and the two after
 // it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
-// cut), or where the line fades at the step. Cuts before the smoothing, so no fit reaches
-// across a silhouette.
-std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio) {
+// cut), where the line fades at the step, or where the texture has a narrow valley there
+// (below valley_ratio of both sides). Cuts before the smoothing, so no fit reaches across a
+// silhouette.
+std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio, double valley_ratio) {
+  const float bright = BrightAlbedo(segments);
   std::vector<Segment> out;
   out.reserve(segments.size());
   for (Segment& seg : segments) {
@@ -81,6 +99,14 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
         const float right = std::max({p[i + 2].intensity, p[i + 3].intensity, p[i + 4].intensity});
         const float here = std::min(p[i - 1].intensity, p[i].intensity);
         dip = here < kMaxDipRatio * std::min(left, right);
+        // The rim of a nearer surface is dark in the texture photo (lit by the camera's flash
+        // at a grazing angle) and a few pixels wide; the far surface's line can meet the near
+        // one's at the same row there, two ids apart (the head's nose: 0.80-0.85 of the
+        // dimmer side, every junction of its flanks).
+        const float side = std::min({std::max({p[i - 5].albedo, p[i - 4].albedo, p[i - 3].albedo}),
+                                     std::max({p[i + 2].albedo, p[i + 3].albedo, p[i + 4].albedo})});
+        const float valley = std::min(p[i - 1].albedo, p[i].albedo);
+        if (valley_ratio > 0 && side >= kMinValleySideOfBright * bright && valley < valley_ratio * side) dip = true;
       }
       if ((lo > 0.f && hi > max_ratio * lo) || dip) {
         out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});
@@ -157,7 +183,9 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
               [](const Open& a, const Open& b) { return a.last_v < b.last_v; });
     open.swap(next_open);
   }
-  if (options.max_albedo_ratio > 0) segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio);
+  if (options.max_albedo_ratio > 0) {
+    segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio);
+  }
   std::vector<Segment> kept;
   kept.reserve(segments.size());
   for (Segment& s : segments) {

@@ -225,5 +225,44 @@ TEST(Segments, LinesAreCutWhereTheTextureUnderThemJumps) {
   EXPECT_EQ(GroupIntoSegments(peaks, no_cut).size(), 2u);
 }
 
+
+// The dark rim of a nearer surface in the texture photo: a narrow valley under a line that runs
+// on at the same row (the head's nose flanks, where the far surface's line meets the near
+// one's two ids apart). Line 40 crosses such a rim (140, three columns of 90, then 110: no
+// step large enough to cut, a valley at 0.82 of the dimmer side) and is cut there; line 80
+// crosses a shallow one (0.93) and line 120 a valley on a dark patch (20 -> 14, texture noise
+// there), neither of which cuts.
+TEST(Segments, LinesAreCutAtTheDarkRimOfANearerSurface) {
+  const cv::Mat laser = DrawLines({40, 80, 120}, 0.0, 180, 12, 0.0);
+  cv::Mat texture(laser.size(), CV_8UC3);
+  for (int v = 0; v < texture.rows; ++v) {
+    for (int u = 0; u < texture.cols; ++u) {
+      const bool rim = u >= 158 && u <= 160;
+      int level = 140;
+      if (v < 60) level = rim ? 90 : (u < 158 ? 140 : 110);
+      else if (v < 100) level = rim ? 130 : 140;
+      else level = rim ? 14 : 20;
+      texture.at<cv::Vec3b>(v, u) = cv::Vec3b::all(static_cast<uchar>(level));
+    }
+  }
+  const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
+  std::vector<Segment> segs = GroupIntoSegments(peaks, SegmentOptions{});
+  ASSERT_EQ(segs.size(), 4u);
+  int cuts_on_line_40 = 0;
+  for (const Segment& seg : segs) {
+    if (seg.peaks[0].v < 60 && seg.first_u() > 100) {
+      ++cuts_on_line_40;
+      EXPECT_NEAR(seg.first_u(), 159, 2);
+    }
+    if (seg.peaks[0].v > 60) {
+      EXPECT_GE(seg.peaks.size(), 315u);
+    }
+  }
+  EXPECT_EQ(cuts_on_line_40, 1);
+  SegmentOptions no_valley;
+  no_valley.min_valley_ratio = 0;
+  EXPECT_EQ(GroupIntoSegments(peaks, no_valley).size(), 3u);
+}
+
 }  // namespace
 }  // namespace lasersnap

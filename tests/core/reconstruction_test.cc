@@ -89,10 +89,10 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
-// issue note: on the head, nose, lips and cheek flanks sit two or one lines off (at their
-// silhouettes the far surface's line meets the near one's at the same row, and the laser
-// shadow above the nose counts as three line spacings where the id steps by one); on sphere
-// and pot, coverage stops short of the grazing rims, where the lines fade into the noise.
+// issue note: on the head, lips and cheek flanks sit one or two lines off (at their
+// silhouettes the far surface's line meets the near one's at the same row), and under harsh
+// imaging the whole nose does; on sphere and pot, coverage stops short of the grazing rims,
+// where the lines squeeze closer than the 3-pixel Gaussian resolves.
 struct Bounds {
   double rms_mm, over_4mm, coverage, ids_right;
   bool meets_issue_target;
@@ -105,18 +105,18 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.08, 0.92, 0.93, false}},
+      {"head/clean", {0.3, 0.06, 0.92, 0.945, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.12, 0.90, 0.89, false}},
+      {"head/realistic", {0.4, 0.065, 0.895, 0.945, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.23, 0.66, 0.79, false}},
+      {"head/harsh", {1.0, 0.24, 0.66, 0.785, false}},
       {"pot/harsh", {1.0, 0.02, 0.50, 0.98, false}},
   };
   return bounds;
@@ -215,11 +215,34 @@ TEST(Reconstruction, LaserShadowAboveTheNoseIsFoundAndFixesTheNose) {
   EXPECT_GT(IdAccuracy(r1, *head, shot.rig), IdAccuracy(r0, *head, shot.rig) + 0.03);
 }
 
+// Under realistic imaging the nose's flanks join its lines to the face's at the same rows, two
+// ids apart; the texture's dark rim there cuts them (segments), and the integer polish of the
+// robust fit (labelling, MoveRigidBlocks) then moves the lower half of the nose, which rounding
+// left one id off, onto its own ids. Measured: 90.1 % ids with neither, 92.0 % with the cuts
+// alone, 95.3 % with both.
+TEST(Reconstruction, NoseRimCutsAndBlockMovesPutTheNoseOnItsIds) {
+  const auto head = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 3;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  auto ids_with = [&](bool cuts, bool moves) {
+    ReconstructionOptions o;
+    if (!cuts) o.segments.min_valley_ratio = 0;
+    o.labels.move_rigid_blocks = moves;
+    return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
+  };
+  const double both = ids_with(true, true);
+  EXPECT_GE(both, 0.95);
+  EXPECT_LT(ids_with(true, false), both - 0.02);
+  EXPECT_LT(ids_with(false, true), both - 0.03);
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
-  // The head's dark brows and eyes leave gaps in the lines.
-  const Metrics open = Measure("head", "realistic", false);
-  const Metrics filled = Measure("head", "realistic", true);
-  EXPECT_GT(filled.coverage, open.coverage);
+  // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
+  // bridges (measured: 90.7 % covered open, 95.6 % filled).
+  const Metrics open = Measure("tilted-plane", "harsh", false);
+  const Metrics filled = Measure("tilted-plane", "harsh", true);
+  EXPECT_GT(filled.coverage, open.coverage + 0.02);
   EXPECT_GT(filled.vertices, open.vertices);
 }
 

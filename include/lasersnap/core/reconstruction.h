@@ -90,6 +90,10 @@ struct SegmentOptions {
   // row but several ids apart, and the texture photo shows the edge. A line is also cut where
   // it fades there (below 0.7 of its brightness a few columns either side). 0 = neither cut.
   double max_albedo_ratio = 1.6;
+  // Beyond the paper: a line is also cut at a narrow valley of the texture under it (below this
+  // share of both sides, on a lit surface): the dark rim of a nearer surface. 0 = off; only
+  // with max_albedo_ratio on.
+  double min_valley_ratio = 0.88;
   void Check() const;
 };
 
@@ -115,6 +119,9 @@ struct LabelOptions {
   // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
   // factor cast no vote (they lie on either side of a silhouette). 0 = off.
   double max_vote_albedo_ratio = 1.6;
+  // Beyond the paper: after the robust fit, blocks of segments held together by agreeing votes
+  // are shifted by whole ids where that lowers the fit's cost (labelling.cc, MoveRigidBlocks).
+  bool move_rigid_blocks = true;
   void Check() const;
 };
 
