@@ -23,6 +23,8 @@
 //  5. The top-most labelled line is line 0 (the paper's assumption).
 //  6. Beyond the paper, in 3D: short segments are triangulated under their id and compared in
 //     depth with the lines around them; they are kept, moved or dropped (CheckSurfaceContinuity).
+//  7. Beyond the paper: segments on a dark patch must sit a whole number of lines from the
+//     brighter lines around the patch (DropOffLatticeOnDarkPatches).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -46,6 +48,9 @@ void LabelOptions::Check() const {
   }
   if (!(max_vote_albedo_ratio == 0.0 || max_vote_albedo_ratio > 1.0)) {
     ThrowUsage("max vote albedo ratio must be 0 (off) or above 1");
+  }
+  if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
+    ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
 }
 
@@ -241,6 +246,50 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     }
   }
   return moved;
+}
+
+// 7. Dark patches (beyond the paper). Dividing the laser photo by the albedo (line extraction)
+// lifts the noise on a dark patch as much as the line; under a dim laser, noise and JPEG
+// quantisation there make peaks that run smoothly for tens of columns but sit between two
+// lines (measured on the pot's dark band under harsh imaging: up to half a spacing off;
+// without the JPEG round trip the same peaks sit on their lines). They vote consistently with
+// each other, and the depth check accepts them when their neighbours are such peaks too;
+// whatever id they get, they are up to half a line step (~5 mm) off. A peak whose texture is more than `ratio` times darker than that of the nearest
+// labelled peaks above and below it in its column is compared with those brighter lines,
+// outside the patch: interpolated between them, its id must come out within
+// max_spacing_residual of a whole number. Segments that miss in at least half of the (three or
+// more) columns checked are dropped, not guessed. Peaks of real lines on a dark patch pass
+// (they sit on the lattice of lines), and peaks between lines on bright surfaces are not
+// checked (their gaps are measured well enough by steps 1-6).
+void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns, const std::vector<int>& label,
+                                 double ratio, double max_residual, std::vector<bool>& labelled) {
+  const size_t num_segments = labelled.size();
+  std::vector<int> checked(num_segments, 0), off(num_segments, 0);
+  for (const auto& col : columns) {
+    for (size_t i = 0; i < col.size(); ++i) {
+      const Entry& p = col[i];
+      if (!labelled[p.segment] || p.albedo <= 0.f) continue;
+      auto brighter = [&](const Entry& e) { return labelled[e.segment] && e.albedo >= ratio * p.albedo; };
+      const Entry* above = nullptr;
+      const Entry* below = nullptr;
+      for (size_t j = i; j-- > 0 && !above;) {
+        if (brighter(col[j])) above = &col[j];
+      }
+      for (size_t j = i + 1; j < col.size() && !below; ++j) {
+        if (brighter(col[j])) below = &col[j];
+      }
+      if (!above || !below) continue;
+      const int la = label[above->segment], lb = label[below->segment];
+      if (lb - la < 2) continue;  // no line fits between them; the order check handles that
+      const double x = la + (p.v - above->v) / (below->v - above->v) * (lb - la);
+      ++checked[p.segment];
+      if (std::abs(x - label[p.segment]) > max_residual) ++off[p.segment];
+    }
+  }
+  constexpr int kMinChecked = 3;
+  for (size_t s = 0; s < num_segments; ++s) {
+    if (labelled[s] && checked[s] >= kMinChecked && 2 * off[s] >= checked[s]) labelled[s] = false;
+  }
 }
 
 }  // namespace
@@ -642,6 +691,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, label, labelled) > 0) enforce_order();
+  }
+  // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
+  if (options.dark_patch_albedo_ratio > 0) {
+    DropOffLatticeOnDarkPatches(columns, label, options.dark_patch_albedo_ratio, options.max_spacing_residual, labelled);
   }
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;

@@ -60,7 +60,8 @@ double TexcoordError(const Mesh& mesh, const sim::Scene& scene, const Rig& rig) 
 }
 
 Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
-                std::vector<double> distortion = {}, bool surface_check = true) {
+                std::vector<double> distortion = {}, bool surface_check = true,
+                double dark_patch_albedo_ratio = LabelOptions{}.dark_patch_albedo_ratio) {
   const auto scene = sim::MakeScene(scene_name);
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 3;
@@ -69,6 +70,7 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
   ReconstructionOptions options;
   options.holes.enabled = fill_holes;
   options.labels.check_surface_continuity = surface_check;
+  options.labels.dark_patch_albedo_ratio = dark_patch_albedo_ratio;
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   Metrics m;
@@ -117,7 +119,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
       {"head/harsh", {1.0, 0.23, 0.66, 0.79, false}},
-      {"pot/harsh", {1.0, 0.02, 0.50, 0.98, false}},
+      {"pot/harsh", {1.0, 0.01, 0.50, 0.995, true}},
   };
   return bounds;
 }
@@ -175,6 +177,25 @@ TEST(Reconstruction, SurfaceContinuityCheckRemovesWrongFragments) {
   EXPECT_GT(with.ids_right, without.ids_right);
   // The price: area. Under harsh imaging 84 % of the ball is covered without the check (8 % of
   // it more than 4 mm off), 64 % with it; the scene's guard below holds the latter.
+}
+
+// Labelling step 7: under harsh imaging (dim laser, JPEG 80) the lines on the pot's dark band
+// and the tilted plane's dark squares drown in noise that the albedo normalisation lifts with
+// them; the peaks found there sit between two lines (every one of the pot's vertices more than
+// 4 mm off lay in the band: 1.4 % of them). Checked against the brighter lines around the patch
+// they are dropped (pot 0.93 %, tilted plane 0.23 -> 0.10 %), and the area they covered is kept
+// by the lines that stay.
+TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
+  const Metrics pot_without = Measure("pot", "harsh", true, {}, true, 0.0);
+  const Metrics pot_with = Measure("pot", "harsh", true, {}, true, 3.0);
+  EXPECT_GT(pot_without.over_4mm, 0.01);
+  EXPECT_LE(pot_with.over_4mm, 0.01);
+  EXPECT_GT(pot_with.ids_right, pot_without.ids_right);
+  EXPECT_GE(pot_with.coverage, pot_without.coverage - 0.005);
+  const Metrics plane_without = Measure("tilted-plane", "harsh", true, {}, true, 0.0);
+  const Metrics plane_with = Measure("tilted-plane", "harsh", true, {}, true, 3.0);
+  EXPECT_LT(plane_with.over_4mm, 0.6 * plane_without.over_4mm);
+  EXPECT_GE(plane_with.coverage, plane_without.coverage - 0.005);
 }
 
 // The laser shadow the head's nose casts on the face above it is found, and hardly any on the

@@ -115,6 +115,10 @@ struct LabelOptions {
   // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
   // factor cast no vote (they lie on either side of a silhouette). 0 = off.
   double max_vote_albedo_ratio = 1.6;
+  // Beyond the paper: segments on a texture more than this factor darker than the lines above
+  // and below them must sit a whole number of lines from those lines, else they are dropped
+  // (noise lifted by the albedo normalisation; labelling.cc, step 7). 0 = off.
+  double dark_patch_albedo_ratio = 3.0;
   void Check() const;
 };
 
