@@ -667,10 +667,18 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
 
   // 5. Top-most labelled line is line 0. A line is only taken as the top one when it has real
-  // extent: a few short specks of noise above the raster must not shift every id by one.
-  std::map<int, int> extent;  // label -> number of peaks
+  // extent: a few short specks of noise above the raster must not shift every id by one. And
+  // one of its segments must span half the minimum extent at least: specks about one spacing
+  // above line 0 (on the pot under harsh imaging, seed 5: three of 9-11 px in the unlit gap
+  // above line 0, which the spacing votes and the depth check both put one line higher) can
+  // add up to the extent, but each is short.
+  std::map<int, int> extent;   // label -> number of peaks
+  std::map<int, int> longest;  // label -> peaks of its longest segment
   for (int s = 0; s < num_segments; ++s) {
-    if (labelled[s]) extent[label[s]] += static_cast<int>(segments[s].peaks.size());
+    if (!labelled[s]) continue;
+    const int n = static_cast<int>(segments[s].peaks.size());
+    extent[label[s]] += n;
+    longest[label[s]] = std::max(longest[label[s]], n);
   }
   std::vector<int> extents;
   for (const auto& [l, n] : extent) extents.push_back(n);
@@ -679,7 +687,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     std::nth_element(extents.begin(), extents.begin() + extents.size() / 2, extents.end());
     const int needed = std::max(options.min_top_line_extent_px, extents[extents.size() / 2] / 4);
     for (const auto& [l, n] : extent) {
-      if (n >= needed) {
+      if (n >= needed && 2 * longest[l] >= options.min_top_line_extent_px) {
         top = l;
         break;
       }

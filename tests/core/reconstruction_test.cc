@@ -198,6 +198,20 @@ TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
   EXPECT_GE(plane_with.coverage, plane_without.coverage - 0.005);
 }
 
+// Labelling step 5: under harsh imaging with another noise seed, three specks of noise of
+// 9-11 px in the unlit gap above the pot's line 0 sit one spacing above it and add up to the
+// top line's minimum extent; taken as line 0 they shifted every id by one (2 % of ids right).
+// The top line needs one segment of half that extent.
+TEST(Reconstruction, SpecksAboveTheTopLineDoNotShiftTheIds) {
+  const auto pot = sim::MakeScene("pot");
+  sim::ImagingOptions imaging = sim::HarshImaging();
+  imaging.supersample = 3;
+  imaging.seed = 5;
+  const sim::RasterShot shot = sim::RenderRasterShot(*pot, MakePrototypeRig(), imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  EXPECT_GT(IdAccuracy(r, *pot, shot.rig), 0.98);
+}
+
 // The laser shadow the head's nose casts on the face above it is found, and hardly any on the
 // planes, which have no occluder; across it the id steps by one, which puts the nose's lines
 // at their own ids instead of two further down.

@@ -100,7 +100,8 @@ struct LabelOptions {
   int min_island_length_px = 8;
   // A gap of r local line spacings counts as round(r) steps only if |r - round(r)| is below this.
   double max_spacing_residual = 0.3;
-  // The top-most line must span at least this many columns (and a quarter of a typical line).
+  // The top-most line must span at least this many columns (and a quarter of a typical line),
+  // and one of its segments at least half as many.
   int min_top_line_extent_px = 30;
   // Working volume (mm). When the top-most visible line is taken as line 0 and the surface
   // lands outside it, the top-most line was not visible: exit 4 rather than a wrong mesh.
