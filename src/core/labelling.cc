@@ -9,12 +9,14 @@
 //     the paper: across a laser shadow (no laser light on a surface the texture shows lit, in
 //     four columns or more) n = 1, since the planes that miss the far surface fall on the
 //     occluder; two peaks on either side of a texture edge and closer than a spacing (the
-//     silhouette under a nose) cast no vote.
+//     silhouette under a nose), or with the dark rim of a nearer surface between them
+//     (LinePeak::rim_below), cast no vote.
 //  2. Votes between the same two segments are pooled; the relative ids come from a maximum
 //     spanning tree grown from the longest segment of the reference column, then from a robust
 //     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
 //     (a wrong vote across a nose or chin is outvoted by the columns where the same two lines
-//     meet on smooth skin).
+//     meet on smooth skin). Blocks of segments held by agreeing votes are then shifted by
+//     whole ids where that lowers the fit's integer cost (MoveRigidBlocks).
 //  3. Segments unconnected to the skeleton (islands) are placed by interpolating the ids of the
 //     labelled lines above and below them in every column they span, and kept only when the
 //     columns agree (dropped, not guessed).
@@ -66,6 +68,7 @@ struct Entry {
   int segment;
   bool shadow_below = false;  // a laser shadow lies between this peak and the next one down
   float albedo = 0.f;         // texture level under the peak, 0 = unknown
+  bool rim_below = false;     // a nearer surface's dark rim lies between this peak and the next
 };
 
 struct EdgeVotes {
@@ -387,7 +390,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // Column index: peaks of every column, top first.
   std::vector<std::vector<Entry>> columns(width);
   for (int si = 0; si < num_segments; ++si) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo});
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below});
   }
   for (auto& c : columns) {
     std::sort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
@@ -486,6 +489,11 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       // on the occluder, whose top the camera (on the other side of the source) sees. Counting
       // the shadow in line spacings would put the occluder's lines one or two ids too far.
       const bool shadow = c[k].shadow_below && options.use_laser_shadows && c[k].segment != c[k + 1].segment;
+      // Across the rim of a nearer surface (its underside or flank, dark in the texture photo)
+      // the gap hides an unknown number of lines: no vote (measured on the realistic head: the
+      // lower face one id off through the lips and cheek flanks at two of six noise seeds, the
+      // nose two ids off at four).
+      if (c[k].rim_below && !shadow) n = 0;
       if (n == 0 && !shadow) continue;
       int a = c[k].segment, b = c[k + 1].segment;
       const int sign = a < b ? 1 : -1;

@@ -22,6 +22,7 @@ void LineExtractionOptions::Check() const {
     ThrowUsage("--threshold must be between 0 and 255");
   }
   if (!(min_albedo_fraction > 0 && min_albedo_fraction <= 1)) ThrowUsage("min albedo fraction must be in (0, 1]");
+  if (!(rim_valley_ratio >= 0 && rim_valley_ratio < 1)) ThrowUsage("rim valley ratio must be in [0, 1)");
   if (background_half_window_px < 1 || background_half_window_px > 64) ThrowUsage("background window must be 1 to 64 px");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");
@@ -78,13 +79,20 @@ void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background
 // the planes; the texture photo (other light) shows that surface lit, the laser photo shows
 // no line on it. The labeller needs to know (labelling.cc): across a shadow the id steps by
 // one (the blocked planes fall on the occluder), whatever the gap's size in line spacings.
-void MarkLaserShadows(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture_bgr, int channel,
-                      float bright_level, float noise) {
+// Gaps whose texture dips below rim_ratio of both peaks' surfaces hold the rim of a nearer
+// surface (lit by the camera's flash at a grazing angle: the underside of a nose or lips, a
+// cheek's flank) and hide an unknown number of lines; the labeller takes no vote across them.
+// Measured on the realistic head over six noise seeds: ids 72.9-90.7 % without the rim votes
+// dropped, 94.4-95.6 % with them (0.97-0.99 give the same; 0.95 misses the lips at two seeds).
+void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture_bgr, int channel,
+                        float bright_level, float noise, double rim_ratio) {
   constexpr float kMinLineHalfWidth = 2.0f;  // half-maximum width at least assumed for a line
   constexpr int kMinShadowRows = 6;     // the shadow itself, between the two lines
   constexpr float kMaxShadowRippleNoises = 3.0f;
   constexpr float kMaxShadowRippleOfLine = 0.2f;
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
+  // A rim is judged only between lit surfaces: on a dark patch the texture's noise dips too.
+  constexpr float kMinRimSideOfBright = 0.3f;
   // Columns are independent: ranges of them on all cores.
   cv::parallel_for_(cv::Range(0, static_cast<int>(peaks.columns.size())), [&](const cv::Range& range) {
     for (int u = range.start; u < range.end; ++u) {
@@ -93,6 +101,19 @@ void MarkLaserShadows(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture
         // The lines' own tails reach about 1.5 half-maximum widths beyond their centres.
         const int r0 = static_cast<int>(std::ceil(col[k].v + 1.5f * std::max(col[k].width_px, kMinLineHalfWidth)));
         const int r1 = static_cast<int>(std::floor(col[k + 1].v - 1.5f * std::max(col[k + 1].width_px, kMinLineHalfWidth)));
+        const float side = std::min(col[k].albedo, col[k + 1].albedo);
+        if (rim_ratio > 0 && side >= kMinRimSideOfBright * bright_level) {
+          // The darkest row strictly between the two peaks, averaged over three columns.
+          const int g0 = static_cast<int>(std::ceil(col[k].v + 1)), g1 = static_cast<int>(std::floor(col[k + 1].v - 1));
+          const int ul = std::max(0, u - 1), ur = std::min(texture_bgr.cols - 1, u + 1);
+          float darkest = side;
+          for (int r = g0; r <= g1; ++r) {
+            const float level = (texture_bgr.at<cv::Vec3b>(r, ul)[channel] + texture_bgr.at<cv::Vec3b>(r, u)[channel] +
+                                 texture_bgr.at<cv::Vec3b>(r, ur)[channel]) / 3.0f;
+            darkest = std::min(darkest, level);
+          }
+          col[k].rim_below = darkest < static_cast<float>(rim_ratio) * side;
+        }
         if (r1 - r0 + 1 < kMinShadowRows) continue;
         float lo = 1e9f, hi = -1e9f;
         int lit = 0;
@@ -390,7 +411,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   }
   // Bands are in row order, so each column is already sorted by v.
   if (normalize) {
-    MarkLaserShadows(result, s, texture_bgr, ch, bright, static_cast<float>(noise));
+    MarkGapsBelowPeaks(result, s, texture_bgr, ch, bright, static_cast<float>(noise), options.rim_valley_ratio);
   }
   return result;
 }

@@ -200,6 +200,37 @@ TEST(LineExtraction, ShadowsAreGapsWithoutLaserLightOnALitSurface) {
   }
 }
 
+// The rim of a nearer surface between two lines of a column: lines at 40 and 50 on a lit
+// surface (140). In columns 0-159 the texture dips to 120 in rows 44-46 (the underside of a
+// nose, dark in the flash photo): a rim. In columns 160-319 it does not dip; rows 80-100
+// hold a dip on a dark patch (20 -> 14), texture noise, not a rim.
+TEST(LineExtraction, RimsAreDarkValleysOfTheTextureBetweenTwoLitLines) {
+  const cv::Mat laser = DrawLines({40, 50, 84, 94}, 0.0, 180, 12, 0.0);
+  cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(140, 140, 140));
+  texture(cv::Rect(0, 44, 160, 3)).setTo(cv::Scalar(120, 120, 120));
+  texture(cv::Rect(0, 70, 320, 40)).setTo(cv::Scalar(20, 20, 20));
+  texture(cv::Rect(0, 88, 320, 3)).setTo(cv::Scalar(14, 14, 14));
+  const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
+  int rims_left = 0;
+  for (int u = 5; u < 315; ++u) {
+    for (const LinePeak& p : peaks.columns[u]) {
+      if (!p.rim_below) continue;
+      // (Column 160 averages in the rim's last column.)
+      if (u <= 160 && std::abs(p.v - 40) < 0.5) {
+        ++rims_left;
+      } else {
+        ADD_FAILURE() << "rim at u " << u << " v " << p.v;
+      }
+    }
+  }
+  EXPECT_GE(rims_left, 150);
+  LineExtractionOptions off;
+  off.rim_valley_ratio = 0;
+  for (const auto& col : ExtractLinePeaks(laser, off, texture).columns) {
+    for (const LinePeak& p : col) EXPECT_FALSE(p.rim_below);
+  }
+}
+
 // A line running from a bright surface onto a darker one (the grazing flank of a nearer
 // surface beside a silhouette, in the texture photo) is cut there; a gentle ramp is not.
 TEST(Segments, LinesAreCutWhereTheTextureUnderThemJumps) {

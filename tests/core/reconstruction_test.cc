@@ -107,18 +107,18 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.06, 0.92, 0.945, false}},
+      {"head/clean", {0.3, 0.05, 0.92, 0.95, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.065, 0.895, 0.945, false}},
+      {"head/realistic", {0.4, 0.06, 0.90, 0.95, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.24, 0.66, 0.785, false}},
+      {"head/harsh", {1.0, 0.21, 0.66, 0.82, false}},
       {"pot/harsh", {1.0, 0.01, 0.50, 0.995, true}},
   };
   return bounds;
@@ -250,26 +250,38 @@ TEST(Reconstruction, LaserShadowAboveTheNoseIsFoundAndFixesTheNose) {
   EXPECT_GT(IdAccuracy(r1, *head, shot.rig), IdAccuracy(r0, *head, shot.rig) + 0.03);
 }
 
-// Under realistic imaging the nose's flanks join its lines to the face's at the same rows, two
-// ids apart; the texture's dark rim there cuts them (segments), and the integer polish of the
-// robust fit (labelling, MoveRigidBlocks) then moves the lower half of the nose, which rounding
-// left one id off, onto its own ids. Measured: 90.1 % ids with neither, 92.0 % with the cuts
-// alone, 95.3 % with both.
-TEST(Reconstruction, NoseRimCutsAndBlockMovesPutTheNoseOnItsIds) {
+// The head's nearer surfaces (nose, lips, cheek flanks) under realistic imaging, over three
+// noise seeds. Two cues from the texture photo, where those surfaces' rims are dark (lit by
+// the flash at a grazing angle): lines are cut at a rim they run across (segments: the nose's
+// flanks join its lines to the face's at the same rows, two ids apart), and no vote is taken
+// across a rim between two peaks of a column (labelling: the gap hides an unknown number of
+// lines). Measured ids, neither / cuts only / rims only / both: seed 1 90.1/92.0/90.1/95.6,
+// seed 2 72.8/72.9/89.6/94.8, seed 3 89.6/89.7/90.0/95.0 %. Without the rim votes, seed 1
+// needs the integer polish of the robust fit (MoveRigidBlocks) to get its lower nose right:
+// 92.0 -> 95.3 %.
+TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
-  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 3;
-  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
-  auto ids_with = [&](bool cuts, bool moves) {
-    ReconstructionOptions o;
-    if (!cuts) o.segments.min_valley_ratio = 0;
-    o.labels.move_rigid_blocks = moves;
-    return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
-  };
-  const double both = ids_with(true, true);
-  EXPECT_GE(both, 0.95);
-  EXPECT_LT(ids_with(true, false), both - 0.02);
-  EXPECT_LT(ids_with(false, true), both - 0.03);
+  for (const unsigned seed : {1u, 2u, 3u}) {
+    sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+    imaging.supersample = 3;
+    imaging.seed = seed;
+    const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+    auto ids_with = [&](bool cuts, bool rims, bool moves) {
+      ReconstructionOptions o;
+      if (!cuts) o.segments.min_valley_ratio = 0;
+      if (!rims) o.extraction.rim_valley_ratio = 0;
+      o.labels.move_rigid_blocks = moves;
+      return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
+    };
+    const double both = ids_with(true, true, true);
+    EXPECT_GE(both, 0.945) << "seed " << seed;
+    if (seed == 1) {
+      EXPECT_GT(ids_with(true, false, true), ids_with(true, false, false) + 0.02);
+    } else {
+      EXPECT_LT(ids_with(true, false, true), both - 0.03) << "seed " << seed;
+      EXPECT_LT(ids_with(false, true, true), both - 0.03) << "seed " << seed;
+    }
+  }
 }
 
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {

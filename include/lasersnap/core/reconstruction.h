@@ -36,6 +36,10 @@ struct LineExtractionOptions {
   // bias). Albedo below this fraction of the bright level is clamped (noise would explode).
   bool normalize_by_texture = true;
   double min_albedo_fraction = 0.08;
+  // Beyond the paper: the gap between two peaks of a column is flagged as the rim of a nearer
+  // surface (LinePeak::rim_below) where the texture photo dips below this share of both peaks'
+  // levels. 0 = never. Needs a texture photo.
+  double rim_valley_ratio = 0.98;
   void Check() const;  // throws Error(kUsage) for nonsense values
 };
 
@@ -49,6 +53,10 @@ struct LinePeak {
   // surface the texture photo shows lit: a laser shadow (cast by a nearer occluder, like the
   // face above a nose), not a dark patch. Set only when a texture photo is given.
   bool shadow_below = false;
+  // The texture photo shows a dark valley in the rows between this peak and the next one down
+  // its column, darker than both peaks' surfaces: the rim of a nearer surface (lit by the flash
+  // at a grazing angle), where the gap hides an unknown number of lines.
+  bool rim_below = false;
   // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
   float albedo = 0.f;
 };
