@@ -344,9 +344,14 @@ void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns,
   const size_t num_segments = labelled.size();
   std::vector<int> checked(num_segments, 0), off(num_segments, 0);
   for (const auto& col : columns) {
+    // Most peaks lie on bright surfaces with nothing `ratio` times brighter in their column.
+    float brightest = 0.f;
+    for (const Entry& e : col) {
+      if (labelled[e.segment]) brightest = std::max(brightest, e.albedo);
+    }
     for (size_t i = 0; i < col.size(); ++i) {
       const Entry& p = col[i];
-      if (!labelled[p.segment] || p.albedo <= 0.f) continue;
+      if (!labelled[p.segment] || p.albedo <= 0.f || brightest < ratio * p.albedo) continue;
       auto brighter = [&](const Entry& e) { return labelled[e.segment] && e.albedo >= ratio * p.albedo; };
       const Entry* above = nullptr;
       const Entry* below = nullptr;
