@@ -1,6 +1,7 @@
 // Paper section 4.2, first step: adjacent peaks into segments.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
@@ -19,23 +20,46 @@ namespace {
 
 // Savitzky-Golay style local quadratic fit of v(u) over +-h samples: speckle makes the centres
 // jitter from column to column; a smooth surface makes the line smooth.
+// The window's sums of x^k (k <= 4) and x^k v (k <= 2) slide along the segment instead of being
+// summed anew for every peak (the window grows with the photo: +-10 peaks at 1600 px). They
+// are kept about the segment's first peak, x = u - u_first (integers, so the power sums are
+// exact in 64 bits, and v about the first peak's row), and moved to the peak's own origin by the
+// binomial theorem.
 void SmoothAlongSegment(Segment& seg, int h) {
   const int n = static_cast<int>(seg.peaks.size());
   if (h <= 0 || n < 5) return;
+  const int u_first = seg.peaks[0].u;
+  const double v_first = seg.peaks[0].v;
+  int64_t sum_x[5] = {0, 0, 0, 0, 0};  // sum of x^k over the window
+  double sum_xv[3] = {0, 0, 0};        // sum of x^k (v - v_first)
+  auto slide = [&](int j, int sign) {
+    const int64_t x = seg.peaks[j].u - u_first;
+    const double v = seg.peaks[j].v - v_first;
+    int64_t p = 1;
+    for (int k = 0; k < 5; ++k) {
+      sum_x[k] += sign * p;
+      if (k < 3) sum_xv[k] += sign * static_cast<double>(p) * v;
+      p *= x;
+    }
+  };
   std::vector<float> smoothed(n);
+  int lo = 0, hi = -1;  // the window in the sums: peaks lo .. hi
   for (int i = 0; i < n; ++i) {
     const int i0 = std::max(0, i - h), i1 = std::min(n - 1, i + h);
-    // Least squares v = c0 + c1 x + c2 x^2 with x = u - u_i.
-    double s[5] = {0, 0, 0, 0, 0}, t[3] = {0, 0, 0};
-    for (int j = i0; j <= i1; ++j) {
-      const double x = seg.peaks[j].u - seg.peaks[i].u, v = seg.peaks[j].v;
-      double p = 1.0;
-      for (int k = 0; k < 5; ++k) {
-        s[k] += p;
-        if (k < 3) t[k] += p * v;
-        p *= x;
-      }
-    }
+    while (hi < i1) slide(++hi, +1);
+    while (lo < i0) slide(lo++, -1);
+    // Least squares v = c0 + c1 x + c2 x^2 with x = u - u_i: the sums about u_i.
+    const int64_t c = seg.peaks[i].u - u_first;
+    const int64_t c2 = c * c, c3 = c2 * c, c4 = c3 * c;
+    const double s[5] = {
+        static_cast<double>(sum_x[0]),
+        static_cast<double>(sum_x[1] - c * sum_x[0]),
+        static_cast<double>(sum_x[2] - 2 * c * sum_x[1] + c2 * sum_x[0]),
+        static_cast<double>(sum_x[3] - 3 * c * sum_x[2] + 3 * c2 * sum_x[1] - c3 * sum_x[0]),
+        static_cast<double>(sum_x[4] - 4 * c * sum_x[3] + 6 * c2 * sum_x[2] - 4 * c3 * sum_x[1] + c4 * sum_x[0])};
+    const double cd = static_cast<double>(c);
+    const double t[3] = {sum_xv[0], sum_xv[1] - cd * sum_xv[0],
+                         sum_xv[2] - 2 * cd * sum_xv[1] + cd * cd * sum_xv[0]};
     const int m = i1 - i0 + 1;
     if (m >= 5) {
       // Solve the 3x3 normal equations by Cramer's rule.
@@ -47,7 +71,7 @@ void SmoothAlongSegment(Segment& seg, int h) {
         const double det0 = t[0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
                             a[0][1] * (t[1] * a[2][2] - a[1][2] * t[2]) +
                             a[0][2] * (t[1] * a[2][1] - a[1][1] * t[2]);
-        smoothed[i] = static_cast<float>(det0 / det);
+        smoothed[i] = static_cast<float>(v_first + det0 / det);
         continue;
       }
     }

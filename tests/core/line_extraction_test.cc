@@ -295,5 +295,43 @@ TEST(Segments, LinesAreCutAtTheDarkRimOfANearerSurface) {
   EXPECT_EQ(GroupIntoSegments(peaks, no_valley).size(), 3u);
 }
 
+
+// The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic
+// fit over +-h peaks for every peak, also across bridged column gaps and at 1600-px columns.
+TEST(Segments, SmoothingIsTheLocalQuadraticFit) {
+  std::mt19937 rng(5);
+  std::normal_distribution<float> jitter(0.f, 0.3f);
+  LinePeaks peaks;
+  peaks.image_size = cv::Size(1700, 900);
+  peaks.columns.assign(1700, {});
+  std::vector<LinePeak> raw;
+  for (int u = 100; u < 1650; ++u) {
+    if (u % 97 == 0 || u % 131 == 0) continue;  // single dropped columns, bridged
+    const float v = 600.f + 0.02f * (u - 800) + 2e-5f * (u - 800) * (u - 800) + jitter(rng);
+    LinePeak p{u, v, 150.f, 3.f};
+    peaks.columns[u].push_back(p);
+    raw.push_back(p);
+  }
+  SegmentOptions options;
+  options.smoothing_half_window = 10;
+  const std::vector<Segment> segs = GroupIntoSegments(peaks, options);
+  ASSERT_EQ(segs.size(), 1u);
+  ASSERT_EQ(segs[0].peaks.size(), raw.size());
+  const int h = options.smoothing_half_window, n = static_cast<int>(raw.size());
+  double worst = 0.0;
+  for (int i = 0; i < n; ++i) {
+    cv::Mat a(0, 3, CV_64F), b(0, 1, CV_64F);
+    for (int j = std::max(0, i - h); j <= std::min(n - 1, i + h); ++j) {
+      const double x = raw[j].u - raw[i].u;
+      a.push_back(cv::Mat(cv::Matx13d(1.0, x, x * x)));
+      b.push_back(static_cast<double>(raw[j].v));
+    }
+    cv::Mat coef;
+    cv::solve(a, b, coef, cv::DECOMP_SVD);
+    worst = std::max(worst, std::abs(coef.at<double>(0) - segs[0].peaks[i].v));
+  }
+  EXPECT_LT(worst, 1e-3);
+}
+
 }  // namespace
 }  // namespace lasersnap
