@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <map>
+#include <tuple>
 
 #include <opencv2/imgproc.hpp>
 
@@ -36,6 +37,8 @@ const char* OverlayName(Overlay overlay) {
     case Overlay::kReferenceColumn: return "Reference column";
     case Overlay::kFilled: return "Filled gaps";
     case Overlay::kOutliers: return "Removed outliers";
+    case Overlay::kShadows: return "Laser shadows";
+    case Overlay::kRims: return "Rim gaps";
   }
   return "";
 }
@@ -47,6 +50,8 @@ QColor OverlayColor(Overlay overlay) {
     case Overlay::kReferenceColumn: return QColor(0, 255, 255);
     case Overlay::kFilled: return QColor(60, 255, 90);
     case Overlay::kOutliers: return QColor(255, 40, 200);
+    case Overlay::kShadows: return QColor(255, 150, 40);
+    case Overlay::kRims: return QColor(170, 120, 255);
   }
   return Qt::white;
 }
@@ -239,6 +244,32 @@ void ImageView::SetRemovedOutliers(const std::vector<Sample3D>& samples) {
   AddToLayer(Overlay::kOutliers,
              MarkerLayer(image_size_, samples, OverlayColor(Overlay::kOutliers), true),
              static_cast<int>(samples.size()));
+}
+
+void ImageView::SetOcclusionCues(const LinePeaks& peaks) {
+  ClearLayer(Overlay::kShadows);
+  ClearLayer(Overlay::kRims);
+  if (image_size_.isEmpty()) return;
+  // Hundreds of short strokes: one path per cue (a pen per stroke would repaint slowly).
+  QPainterPath shadows, rims;
+  int num_shadows = 0, num_rims = 0;
+  for (const auto& column : peaks.columns) {
+    for (size_t k = 0; k + 1 < column.size(); ++k) {
+      const LinePeak& p = column[k];
+      if (!p.shadow_below && !p.rim_below) continue;
+      const QPointF top = ScenePoint(p.u, p.v), bottom = ScenePoint(p.u, column[k + 1].v);
+      QPainterPath& path = p.shadow_below ? shadows : rims;
+      path.moveTo(top);
+      path.lineTo(bottom);
+      ++(p.shadow_below ? num_shadows : num_rims);
+    }
+  }
+  for (const auto& [overlay, path, count] :
+       {std::tuple{Overlay::kShadows, &shadows, num_shadows}, std::tuple{Overlay::kRims, &rims, num_rims}}) {
+    auto* item = new QGraphicsPathItem(*path);
+    item->setPen(CosmeticPen(OverlayColor(overlay), 1.0, Qt::SolidLine));
+    AddToLayer(overlay, item, count);
+  }
 }
 
 void ImageView::SetMarks(const std::vector<QPointF>& pixels, const QColor& color,

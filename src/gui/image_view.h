@@ -21,8 +21,8 @@ class QGraphicsSimpleTextItem;
 
 namespace lasersnap::gui {
 
-enum class Overlay { kPeaks = 0, kSegments, kReferenceColumn, kFilled, kOutliers };
-constexpr int kNumOverlays = 5;
+enum class Overlay { kPeaks = 0, kSegments, kReferenceColumn, kFilled, kOutliers, kShadows, kRims };
+constexpr int kNumOverlays = 7;
 const char* OverlayName(Overlay overlay);  // "Peaks", "Segments by line", ...
 QColor OverlayColor(Overlay overlay);      // the legend swatch colour
 // Pseudo-colour of line `line_id` (neighbouring lines get well separated hues); grey for -1.
@@ -45,6 +45,10 @@ class ImageView : public QGraphicsView {
   void SetReferenceColumn(int u);
   void SetFilledSamples(const std::vector<Sample3D>& samples);
   void SetRemovedOutliers(const std::vector<Sample3D>& samples);
+  // The gaps the labeller treats specially: laser shadows (LinePeak::shadow_below, the id steps
+  // by one across them) and rim gaps (rim_below, no vote across them), each a vertical stroke
+  // from the flagged peak down to the next peak of its column.
+  void SetOcclusionCues(const LinePeaks& peaks);
 
   // Extra marks drawn by the calibration wizard: detected corners, wall lines, ruler clicks.
   void SetMarks(const std::vector<QPointF>& pixels, const QColor& color, double radius_px);

@@ -816,6 +816,7 @@ void MainWindow::UpdateOverlays() {
   laser_view_->SetReferenceColumn(result_->labelling.reference_column);
   laser_view_->SetFilledSamples(result_->filled);
   laser_view_->SetRemovedOutliers(result_->cleanup.removed);
+  laser_view_->SetOcclusionCues(result_->peaks);
   for (int i = 0; i < kNumOverlays; ++i) {
     laser_view_->SetOverlayVisible(static_cast<Overlay>(i), overlay_actions_[i]->isChecked());
   }

@@ -165,6 +165,16 @@ class MainWindowTest : public QObject {
     QCOMPARE(view->OverlayElementCount(Overlay::kReferenceColumn), reference_.labelling.reference_column >= 0 ? 1 : 0);
     QCOMPARE(view->OverlayElementCount(Overlay::kFilled), static_cast<int>(reference_.filled.size()));
     QCOMPARE(view->OverlayElementCount(Overlay::kOutliers), static_cast<int>(reference_.cleanup.removed.size()));
+    int shadows = 0, rims = 0;
+    for (const auto& column : reference_.peaks.columns) {
+      for (size_t k = 0; k + 1 < column.size(); ++k) {
+        shadows += column[k].shadow_below;
+        rims += column[k].rim_below && !column[k].shadow_below;
+      }
+    }
+    QCOMPARE(view->OverlayElementCount(Overlay::kShadows), shadows);
+    QCOMPARE(view->OverlayElementCount(Overlay::kRims), rims);
+    QVERIFY(rims > 0);  // the head's nose, lips and cheeks
     qInfo("overlays: %d peaks, %d segments, %d filled, %d outliers",
           view->OverlayElementCount(Overlay::kPeaks), view->OverlayElementCount(Overlay::kSegments),
           view->OverlayElementCount(Overlay::kFilled), view->OverlayElementCount(Overlay::kOutliers));
