@@ -37,6 +37,9 @@ size_t LinePeaks::Count() const {
 
 namespace {
 
+// Bands of rows for the passes that run on all cores: at least 64 rows each, at most eight.
+int NumRowBands(int rows) { return std::max(1, std::min(8, rows / 64)); }
+
 // Default half-window (rows) in which the local background under a line is the minimum: lines
 // are about 6-8 px apart on the prototype, so +-4 rows always reach the dark gap between two.
 constexpr int kBackgroundHalfWindow = 4;
@@ -144,7 +147,7 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double
   // Subsample columns: the statistics need thousands of maxima, not all of them. Collected in
   // bands of rows on all cores; only the set matters (medians and a histogram), not its order.
   const int col_step = std::max(1, s.cols / 160);
-  const int num_bands = std::max(1, std::min(8, s.rows / 64));
+  const int num_bands = NumRowBands(s.rows);
   std::vector<std::vector<float>> band_prominences(num_bands);
   cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
@@ -235,7 +238,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     // Four interleaved counters: neighbouring pixels often share a level, and one counter
     // would chain every increment on the previous one.
     // Bands of rows on all cores, summed after.
-    const int num_hist_bands = std::max(1, std::min(8, texture_bgr.rows / 64));
+    const int num_hist_bands = NumRowBands(texture_bgr.rows);
     std::vector<std::array<std::array<int, 256>, 4>> sub_hist(num_hist_bands);
     cv::parallel_for_(cv::Range(0, num_hist_bands), [&](const cv::Range& range) {
       for (int band = range.start; band < range.end; ++band) {
@@ -267,7 +270,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   // blur reach that far) that is thrown away, so the result equals one whole-image pass.
   cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F);
   const int halo = options.gaussian_kernel_px / 2 + 2;
-  const int num_prep_bands = std::max(1, std::min(8, laser_bgr.rows / 64));
+  const int num_prep_bands = NumRowBands(laser_bgr.rows);
   cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       const int r0 = band * laser_bgr.rows / num_prep_bands, r1 = (band + 1) * laser_bgr.rows / num_prep_bands;
