@@ -30,7 +30,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <functional>
 #include <map>
 #include <numeric>
 #include <queue>
@@ -273,7 +272,10 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
     // Blocks: union-find over strong satisfied votes.
     std::vector<int> parent(n);
     std::iota(parent.begin(), parent.end(), 0);
-    std::function<int(int)> find = [&](int x) { return parent[x] == x ? x : parent[x] = find(parent[x]); };
+    auto find = [&](int x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];  // path halving
+      return x;
+    };
     for (int a = 0; a < n; ++a) {
       for (const Neighbour& nb : graph[a]) {
         if (nb.other > a && valid(a, nb.other) && nb.weight >= kRigidWeight &&
