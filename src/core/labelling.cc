@@ -117,7 +117,7 @@ double NominalSpacingPx(const Rig& rig) {
 // Returns the number of segments moved to another id (the caller re-checks the line order).
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
-                           std::vector<int>& label, std::vector<bool>& labelled) {
+                           std::vector<int>& label, std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
   const int num_lines = static_cast<int>(raster.elevation_angles_deg.size());
@@ -342,7 +342,7 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
 // real lines on a dark patch pass (they sit on the lattice of lines), and peaks between lines
 // on bright surfaces are not checked (their gaps are measured well enough by steps 1-6).
 void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns, const std::vector<int>& label,
-                                 double ratio, double max_residual, std::vector<bool>& labelled) {
+                                 double ratio, double max_residual, std::vector<char>& labelled) {
   const size_t num_segments = labelled.size();
   std::vector<int> checked(num_segments, 0), off(num_segments, 0);
   for (const auto& col : columns) {
@@ -671,24 +671,27 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
 
   // Main component: the one of the reference column's root; the others are islands.
   const int main_comp = component[roots.front()];
-  std::vector<bool> labelled(num_segments, false);
+  std::vector<char> labelled(num_segments, 0);  // char, not bool: read in the hot loops
   for (int s = 0; s < num_segments; ++s) labelled[s] = component[s] == main_comp;
 
   // 4. Lines never cross: drop segments that break the downward order, worst first.
+  std::vector<int> violations(num_segments);
   auto enforce_order = [&]() {
     for (int pass = 0; pass < 4; ++pass) {
-      std::vector<int> violations(num_segments, 0);
+      std::fill(violations.begin(), violations.end(), 0);
       bool any = false;
       for (int u = 0; u < width; ++u) {
-        int prev = -1;
+        int prev = -1, prev_label = INT32_MIN;
         for (const Entry& e : columns[u]) {
           if (!labelled[e.segment]) continue;
-          if (prev >= 0 && label[e.segment] <= label[prev]) {
+          const int l = label[e.segment];
+          if (prev >= 0 && l <= prev_label) {
             ++violations[e.segment];
             ++violations[prev];
             any = true;
           }
           prev = e.segment;
+          prev_label = l;
         }
       }
       if (!any) return;
@@ -723,13 +726,23 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       for (int s : members) {
         length += static_cast<int>(segments[s].peaks.size());
         for (const LinePeak& p : segments[s].peaks) {
+          // The nearest labelled peaks strictly above and below p (the column is sorted by row).
           const auto& col = columns[p.u];
           const Entry* above = nullptr;
           const Entry* below = nullptr;
-          for (const Entry& e : col) {
-            if (!labelled[e.segment]) continue;
-            if (e.v < p.v) above = &e;
-            else if (e.v > p.v && below == nullptr) below = &e;
+          auto it = std::lower_bound(col.begin(), col.end(), p.v, [](const Entry& e, float v) { return e.v < v; });
+          for (auto up = it; up != col.begin();) {
+            --up;
+            if (labelled[up->segment]) {
+              above = &*up;
+              break;
+            }
+          }
+          for (auto down = it; down != col.end(); ++down) {
+            if (down->v > p.v && labelled[down->segment]) {
+              below = &*down;
+              break;
+            }
           }
           int candidate = INT32_MIN;
           if (above && below) {
