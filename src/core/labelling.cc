@@ -77,7 +77,6 @@ struct EdgeVotes {
   std::array<float, 2 * kMaxStep + 1> shadow_fallback{};
 };
 
-inline uint64_t Key(int a, int b) { return (static_cast<uint64_t>(a) << 32) | static_cast<uint32_t>(b); }
 
 struct Neighbour {
   int other;
@@ -455,8 +454,19 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   };
 
   // 1. Votes from every column.
-  std::unordered_map<uint64_t, EdgeVotes> votes;
-  votes.reserve(static_cast<size_t>(num_segments) * 4);
+  // Pooled per pair of segments (a < b). A segment meets a handful of others, so each finds its
+  // pairs in a short list of its own: cheaper than hashing the pair in every column.
+  std::vector<EdgeVotes> edges;
+  std::vector<std::pair<int, int>> edge_ends;
+  std::vector<std::vector<std::pair<int, int>>> edges_of(num_segments);  // a -> (b, edge index)
+  auto edge = [&](int a, int b) -> EdgeVotes& {
+    for (const auto& [other, index] : edges_of[a]) {
+      if (other == b) return edges[index];
+    }
+    edges_of[a].push_back({b, static_cast<int>(edges.size())});
+    edge_ends.push_back({a, b});
+    return edges.emplace_back();
+  };
   for (int u = 0; u < width; ++u) {
     const auto& c = columns[u];
     for (size_t k = 0; k + 1 < c.size(); ++k) {
@@ -508,7 +518,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       if (a == b) continue;
       if (shadow) {
         // Decided once all columns are in: a shadow is trusted only along a run of columns.
-        EdgeVotes& ev = votes[Key(a, b)];
+        EdgeVotes& ev = edge(a, b);
         ++ev.shadow_columns;
         ev.shadow_sign = sign;  // the upper peak's segment is a: L_b - L_a = +1, else -1
         if (n != 0) ev.shadow_fallback[sign * n + kMaxStep] += weight;
@@ -516,10 +526,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       }
       const int signed_n = sign * n;
       // Gaps of several lines are weaker evidence than a gap of one.
-      votes[Key(a, b)].votes[signed_n + kMaxStep] += weight;
+      edge(a, b).votes[signed_n + kMaxStep] += weight;
     }
   }
-  for (auto& [key, ev] : votes) {
+  for (EdgeVotes& ev : edges) {
     if (ev.shadow_columns == 0) continue;
     if (ev.shadow_columns >= kMinShadowColumns) {
       ev.votes[ev.shadow_sign + kMaxStep] += kShadowVoteWeight * ev.shadow_columns;
@@ -528,8 +538,13 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
   }
   std::vector<std::vector<Neighbour>> graph(num_segments);
-  for (const auto& [key, ev] : votes) {
-    const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+  // The graph lists each segment's neighbours in the order of their segment indices.
+  std::vector<int> edge_order(edges.size());
+  std::iota(edge_order.begin(), edge_order.end(), 0);
+  std::sort(edge_order.begin(), edge_order.end(), [&](int x, int y) { return edge_ends[x] < edge_ends[y]; });
+  for (const int e : edge_order) {
+    const EdgeVotes& ev = edges[e];
+    const auto [a, b] = edge_ends[e];
     int best = 0;
     float total = 0.f;
     for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
@@ -641,22 +656,30 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
 
   // Refinement: each segment takes the label its neighbours' votes imply, weighted.
+  std::vector<std::pair<int, float>> tally;
   auto refine = [&]() {
     for (int iter = 0; iter < 10; ++iter) {
       bool changed = false;
       for (int s = 0; s < num_segments; ++s) {
         if (label[s] == INT32_MIN) continue;
-        std::map<int, float> tally;
+        tally.clear();  // (label, weight); a segment has a few neighbours
         for (const Neighbour& nb : graph[s]) {
           if (label[nb.other] == INT32_MIN || component[nb.other] != component[s]) continue;
-          tally[label[nb.other] - nb.step] += nb.weight;
+          const int implied = label[nb.other] - nb.step;
+          auto it = std::find_if(tally.begin(), tally.end(), [&](const auto& t) { return t.first == implied; });
+          if (it == tally.end()) tally.push_back({implied, nb.weight});
+          else it->second += nb.weight;
         }
         if (tally.empty()) continue;
-        auto best = std::max_element(tally.begin(), tally.end(),
-                                     [](const auto& x, const auto& y) { return x.second < y.second; });
-        const float current = tally.count(label[s]) ? tally[label[s]] : 0.f;
-        if (best->first != label[s] && best->second > current) {
-          label[s] = best->first;
+        // The heaviest label, the lowest of equal weights.
+        std::pair<int, float> best = tally.front();
+        float current = 0.f;
+        for (const auto& t : tally) {
+          if (t.second > best.second || (t.second == best.second && t.first < best.first)) best = t;
+          if (t.first == label[s]) current = t.second;
+        }
+        if (best.first != label[s] && best.second > current) {
+          label[s] = best.first;
           changed = true;
         }
       }
