@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -59,20 +61,35 @@ inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = k
   return bg;
 }
 
-// Vertical local maxima at least min_prominence above the background image. The prominence is
-// tested first: most pixels are dark between the lines and leave after one compare.
+// Vertical local maxima at least min_prominence above the background image. The tests run
+// branch-free over a whole row (the compiler vectorises them) into flags, and the flags are
+// skipped eight at a time: most pixels are dark between the lines and few pass.
 template <typename Fn>
 void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background, float min_prominence,
                                      int row_begin, int row_end, Fn&& fn) {
+  const int cols = s.cols;
+  std::vector<uint8_t> flags(static_cast<size_t>(cols) + 8, 0);  // zero tail for 8-byte reads
   for (int v = std::max(1, row_begin); v < std::min(s.rows - 1, row_end); ++v) {
     const float* up = s.ptr<float>(v - 1);
     const float* mid = s.ptr<float>(v);
     const float* down = s.ptr<float>(v + 1);
     const float* bg = background.ptr<float>(v);
-    for (int u = 0; u < s.cols; ++u) {
-      if (mid[u] - bg[u] < min_prominence) continue;
+    uint8_t* flag = flags.data();
+    for (int u = 0; u < cols; ++u) {
       // >= above and > below: a two-pixel plateau yields exactly one peak.
-      if (mid[u] >= up[u] && mid[u] > down[u]) fn(v, u, up, mid, down, bg[u]);
+      flag[u] = static_cast<uint8_t>((mid[u] - bg[u] >= min_prominence) & (mid[u] >= up[u]) & (mid[u] > down[u]));
+    }
+    for (int u = 0; u < cols;) {
+      uint64_t word;
+      std::memcpy(&word, flag + u, sizeof word);
+      if (word == 0) {
+        u += 8;
+        continue;
+      }
+      const int end = std::min(cols, u + 8);
+      for (; u < end; ++u) {
+        if (flag[u]) fn(v, u, up, mid, down, bg[u]);
+      }
     }
   }
 }
@@ -140,7 +157,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
 }  // namespace
 
 namespace {
-double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double* noise_out = nullptr) {
+double EstimateThresholdAndNoise(const cv::Mat& s, double* noise_out) {
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
@@ -157,9 +174,10 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double
         const float* up = s.ptr<float>(v - 1);
         const float* mid = s.ptr<float>(v);
         const float* down = s.ptr<float>(v + 1);
-        const float* bg = background.ptr<float>(v);
+        // The background over +-4 rows (fixed: the statistics were tuned with it) at the
+        // sampled maxima only: an erosion of the whole image would mostly go unread.
         for (int u = 0; u < s.cols; u += col_step) {
-          if (mid[u] >= up[u] && mid[u] > down[u]) out.push_back(mid[u] - bg[u]);
+          if (mid[u] >= up[u] && mid[u] > down[u]) out.push_back(mid[u] - LocalBackground(s, v, u));
         }
       }
     }
@@ -217,7 +235,7 @@ double EstimatePeakThreshold(const cv::Mat& s, const cv::Mat& background, double
 
 double EstimatePeakThreshold(const cv::Mat& s) {
   CV_Assert(s.type() == CV_32F);
-  return EstimatePeakThreshold(s, VerticalMinimum(s, kBackgroundHalfWindow));
+  return EstimateThresholdAndNoise(s, nullptr);
 }
 
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
@@ -237,7 +255,9 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     // The bright level: 95th percentile of the texture's laser channel, from a histogram.
     // Four interleaved counters: neighbouring pixels often share a level, and one counter
     // would chain every increment on the previous one.
-    // Bands of rows on all cores, summed after.
+    // Bands of rows on all cores, summed after. Photos wider than 640 px are sampled on a grid
+    // of that many columns (and as many rows): a percentile needs no more pixels.
+    const int step = std::max(1, texture_bgr.cols / 640);
     const int num_hist_bands = NumRowBands(texture_bgr.rows);
     std::vector<std::array<std::array<int, 256>, 4>> sub_hist(num_hist_bands);
     cv::parallel_for_(cv::Range(0, num_hist_bands), [&](const cv::Range& range) {
@@ -245,8 +265,13 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         auto& h = sub_hist[band];
         for (auto& counters : h) counters.fill(0);
         for (int r = band * texture_bgr.rows / num_hist_bands; r < (band + 1) * texture_bgr.rows / num_hist_bands; ++r) {
+          if (r % step != 0) continue;
           const uchar* row = texture_bgr.ptr<uchar>(r);
-          for (int c = 0; c < texture_bgr.cols; ++c) ++h[c & 3][row[3 * c + ch]];
+          if (step == 1) {
+            for (int c = 0; c < texture_bgr.cols; ++c) ++h[c & 3][row[3 * c + ch]];
+          } else {
+            for (int c = 0, k = 0; c < texture_bgr.cols; c += step, ++k) ++h[k & 3][row[3 * c + ch]];
+          }
         }
       }
     });
@@ -254,7 +279,9 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     for (const auto& h : sub_hist) {
       for (int level = 0; level < 256; ++level) hist[level] += h[0][level] + h[1][level] + h[2][level] + h[3][level];
     }
-    const int target = static_cast<int>(0.95 * texture_bgr.total());
+    int sampled = 0;
+    for (int level = 0; level < 256; ++level) sampled += hist[level];
+    const int target = static_cast<int>(0.95 * sampled);
     int bright_level = 255;
     for (int level = 0, seen = 0; level < 256; ++level) {
       seen += hist[level];
@@ -311,10 +338,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     result.threshold_used = *options.threshold;
     noise = 0.25 * *options.threshold;
   } else {
-    const cv::Mat estimate_background = options.background_half_window_px == kBackgroundHalfWindow
-                                            ? background
-                                            : VerticalMinimum(s, kBackgroundHalfWindow);
-    result.threshold_used = EstimatePeakThreshold(s, estimate_background, &noise);
+    result.threshold_used = EstimateThresholdAndNoise(s, &noise);
   }
   result.columns.assign(laser_bgr.cols, {});
   const float threshold = static_cast<float>(result.threshold_used);
