@@ -51,6 +51,9 @@ void LabelOptions::Check() const {
   if (!(max_vote_albedo_ratio == 0.0 || max_vote_albedo_ratio > 1.0)) {
     ThrowUsage("max vote albedo ratio must be 0 (off) or above 1");
   }
+  if (!(min_block_attachment >= 0.0 && min_block_attachment < 1e6)) {
+    ThrowUsage("min block attachment must be 0 (off) or positive");
+  }
   if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
     ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
@@ -61,6 +64,8 @@ namespace {
 constexpr float kShadowVoteWeight = 2.0f;  // a shadow column outweighs two spacing columns
 constexpr int kMinShadowColumns = 4;       // fewer flagged columns between two lines are noise
 constexpr int kMaxStep = 6;  // at most this many missing lines between two adjacent peaks
+// Segments longer than this (in peaks at 640 px width) are not verified by the depth check.
+constexpr int kMaxCheckedLengthAt640 = 80;
 
 struct Entry {
   float v;
@@ -130,7 +135,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
   // Lengths in peaks at 640 px width; larger photos have proportionally more peaks per line,
   // and vote with every scale-th peak so that the counts (and the time) stay those of 640 px.
   const int scale = std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0)));
-  const int kMaxCheckedLength = 80 * scale;  // longer segments are only ever trusted
+  const int kMaxCheckedLength = kMaxCheckedLengthAt640 * scale;  // longer segments are only ever trusted
   const int kTrustedLength = 24 * scale;
   constexpr int kMinAgreeing = 3;
   const int num_segments = static_cast<int>(segments.size());
@@ -325,6 +330,57 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
       if (label[a] != INT32_MIN && find(a) == best_block) label[a] += best_shift;
     }
   }
+}
+
+// 2b. Weakly attached blocks (beyond the paper). Blocks of segments joined by satisfied votes of
+// weight >= 3 (as in MoveRigidBlocks) hold their relative ids firmly; a block's id offset against
+// the rest of the skeleton comes from the votes that leave it. When those agreeing votes weigh
+// less than min_attachment (a column of one-step gap weighs 1) and the block has a segment too
+// long for the depth check (which verifies only shorter ones), its ids are a guess: its segments
+// are returned, to be dropped. Measured on the clean head: the lips (five lines, 470 peaks, ids
+// one too high) hang on two columns where a line hides under the lower lip and the gap counts
+// one step for two; dropping them: > 4 mm 4.4 -> 2.2 %, ids 95.7 -> 98.0 %, coverage 93.8 ->
+// 91.2 %. No other scene or preset changes (seeds 1-6 for the realistic and harsh heads and pots).
+std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                       const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
+                                       double min_attachment, int min_longest) {
+  const int n = static_cast<int>(graph.size());
+  std::vector<char> weak(n, 0);
+  if (min_attachment <= 0) return weak;
+  constexpr float kRigidWeight = 3.0f;
+  std::vector<int> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  auto satisfied = [&](int a, const Neighbour& nb) {
+    return label[a] != INT32_MIN && label[nb.other] != INT32_MIN && component[a] == component[nb.other] &&
+           label[nb.other] - label[a] == nb.step;
+  };
+  for (int a = 0; a < n; ++a) {
+    for (const Neighbour& nb : graph[a]) {
+      if (nb.other > a && nb.weight >= kRigidWeight && satisfied(a, nb)) parent[find(a)] = find(nb.other);
+    }
+  }
+  std::vector<double> attachment(n, 0.0);
+  std::vector<int> longest(n, 0);
+  for (int a = 0; a < n; ++a) {
+    const int ra = find(a);
+    longest[ra] = std::max(longest[ra], static_cast<int>(segments[a].peaks.size()));
+    for (const Neighbour& nb : graph[a]) {
+      if (find(nb.other) != ra && satisfied(a, nb)) attachment[ra] += nb.weight;
+    }
+  }
+  const int anchor = find(anchor_segment);
+  for (int a = 0; a < n; ++a) {
+    const int ra = find(a);
+    if (ra != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
+        attachment[ra] < min_attachment && longest[ra] > min_longest) {
+      weak[a] = 1;
+    }
+  }
+  return weak;
 }
 
 // 7. Dark patches (beyond the paper). Dividing the laser photo by the albedo (line extraction)
@@ -696,6 +752,14 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   const int main_comp = component[roots.front()];
   std::vector<char> labelled(num_segments, 0);  // char, not bool: read in the hot loops
   for (int s = 0; s < num_segments; ++s) labelled[s] = component[s] == main_comp;
+  // Blocks that hang on the skeleton by a thread are dropped, not placed as islands: the
+  // island rule would put them where the same few ambiguous gaps say.
+  const int scale = std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0)));
+  const std::vector<char> weak = WeaklyAttachedBlocks(graph, component, label, segments, roots.front(),
+                                                      options.min_block_attachment, kMaxCheckedLengthAt640 * scale);
+  for (int s = 0; s < num_segments; ++s) {
+    if (weak[s]) labelled[s] = 0;
+  }
 
   // 4. Lines never cross: drop segments that break the downward order, worst first.
   std::vector<int> violations(num_segments);
@@ -739,7 +803,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     std::map<int, std::vector<int>> pending;
     for (int s = 0; s < num_segments; ++s) {
       // Segments the order check dropped from the skeleton are placed one by one.
-      if (!labelled[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
+      if (!labelled[s] && !weak[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
     }
     bool placed_any = false;
     for (auto& [comp, members] : pending) {

@@ -131,6 +131,10 @@ struct LabelOptions {
   // Beyond the paper: after the robust fit, blocks of segments held together by agreeing votes
   // are shifted by whole ids where that lowers the fit's cost (labelling.cc, MoveRigidBlocks).
   bool move_rigid_blocks = true;
+  // Beyond the paper: a block of segments (held by agreeing votes) with a segment too long for
+  // the depth check, whose agreeing votes to the rest weigh less than this (about one per
+  // column), is dropped (labelling.cc, WeaklyAttachedBlocks). 0 = off.
+  double min_block_attachment = 3.0;
   // Beyond the paper: segments on a texture more than this factor darker than the lines above
   // and below them must sit a whole number of lines from those lines, else they are dropped
   // (noise lifted by the albedo normalisation; labelling.cc, step 7). 0 = off.
