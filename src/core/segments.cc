@@ -11,7 +11,8 @@ namespace lasersnap {
 void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
       smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
-      !(min_valley_ratio >= 0 && min_valley_ratio < 1)) {
+      !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
+      !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1)) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -101,9 +102,10 @@ float BrightAlbedo(const std::vector<Segment>& segments) {
 // Cuts a chain where the mean texture level of the two peaks before a step and the two after
 // it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
 // cut), where the line fades at the step, or where the texture has a narrow valley there
-// (below valley_ratio of both sides). Cuts before the smoothing, so no fit reaches across a
-// silhouette.
-std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio, double valley_ratio) {
+// (below valley_ratio of both sides), or steps by bridge_ratio across a bridged dropout. Cuts
+// before the smoothing, so no fit reaches across a silhouette.
+std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio, double valley_ratio,
+                                         double bridge_ratio) {
   const float bright = BrightAlbedo(segments);
   std::vector<Segment> out;
   out.reserve(segments.size());
@@ -132,6 +134,13 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
         const float valley = std::min(p[i - 1].albedo, p[i].albedo);
         if (valley_ratio > 0 && side >= kMinValleySideOfBright * bright && valley < valley_ratio * side) dip = true;
       }
+      // Across a dropout the chain was bridged on the row alone. At the outer rim of a cheek
+      // the near surface hides the far line for a column or two, and the far line (two ids
+      // on) meets the near one's at the same row, with the texture stepping 1.18x (clean
+      // head, both flanks); a milder step than elsewhere is enough there (on lit sides only:
+      // the noise of a dark band steps as much).
+      const bool bridged = p[i].u - p[i - 1].u > 1;
+      if (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo) dip = true;
       if ((lo > 0.f && hi > max_ratio * lo) || dip) {
         out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});
         start = i;
@@ -208,7 +217,8 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     open.swap(next_open);
   }
   if (options.max_albedo_ratio > 0) {
-    segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio);
+    segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio,
+                                   options.max_bridged_albedo_ratio);
   }
   std::vector<Segment> kept;
   kept.reserve(segments.size());

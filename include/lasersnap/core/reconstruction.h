@@ -102,6 +102,10 @@ struct SegmentOptions {
   // share of both sides, on a lit surface): the dark rim of a nearer surface. 0 = off; only
   // with max_albedo_ratio on.
   double min_valley_ratio = 0.88;
+  // Beyond the paper: where the chain bridged a dropout of the line, a texture step of this
+  // factor already cuts it (a nearer surface's rim hides the line there). 0 = off; only with
+  // max_albedo_ratio on.
+  double max_bridged_albedo_ratio = 1.1;
   void Check() const;
 };
 
