@@ -1,7 +1,8 @@
 // Paper section 4.3.1: fill gaps of each line by interpolating it in 3D. Beyond the paper: the
 // gap length is bounded (in pixels and mm), ends whose depths differ a lot (an occlusion edge,
 // not a hole) are not bridged, and gaps that run to the edge of a line are left open (Figure 12's
-// eyebrow case: never a wild extrapolation).
+// eyebrow case: never a wild extrapolation), nor where other lines cross the bridge's place (a
+// nearer surface hid the line there).
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -48,6 +49,7 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
                                     [](const auto& a, const auto& b) { return a.second < b.second; })->first;
   std::vector<cv::Point3d> new_points;
   std::vector<int> new_ids;
+  std::vector<std::pair<size_t, size_t>> gaps;  // ranges of new_points, one per bridged gap
   for (auto& [id, pts] : lines) {
     for (size_t k = 0; k + 1 < pts.size(); ++k) {
       const Sample3D& a = *pts[k];
@@ -81,16 +83,59 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
         }
       }
       if (row_mismatch > options.max_row_mismatch_px + 0.04 * du) continue;
+      const size_t first = new_points.size();
       for (double u = a.pixel[0] + step; u < b.pixel[0] - 0.5 * step; u += step) {
         const double t = (u - a.pixel[0]) / du;
         new_points.push_back(cv::Point3d(Hermite(pa, ma, pb, mb, t)));
         new_ids.push_back(id);
       }
+      if (new_points.size() > first) gaps.push_back({first, new_points.size()});
     }
   }
   const std::vector<cv::Point2d> pixels = ProjectToPixels(new_points, rig.camera);
+  // Beyond the paper: a gap is bridged only where the line's place in the image is free. Where
+  // a nearer surface hid the line (a nose, lips, a cheek), that surface's own lines lie across
+  // the bridge: the other lines' samples in the bridge's columns must stay on their sides of it
+  // (lower ids above, higher ids below) and off its row by half a spacing. Measured on the
+  // realistic head: 23 % of the filled samples were more than 4 mm off, bridging in front of
+  // or behind the nose and lips.
+  std::vector<char> keep(new_points.size(), 1);
+  if (options.require_free_place) {
+    // Measured samples by column bucket (the sampling step), and the median line spacing there.
+    const int num_buckets = static_cast<int>(std::lround(rig.camera.image_width / static_cast<double>(step))) + 2;
+    std::vector<std::vector<const Sample3D*>> bucket(std::max(1, num_buckets));
+    auto bucket_of = [&](double u) { return std::clamp(static_cast<int>(std::lround(u / step)), 0, static_cast<int>(bucket.size()) - 1); };
+    for (const Sample3D& m : samples) bucket[bucket_of(m.pixel[0])].push_back(&m);
+    std::vector<float> spacings;
+    for (auto& b : bucket) {
+      std::sort(b.begin(), b.end(), [](const Sample3D* x, const Sample3D* y) { return x->pixel[1] < y->pixel[1]; });
+      for (size_t k = 0; k + 1 < b.size(); ++k) {
+        if (b[k + 1]->line_id == b[k]->line_id + 1) spacings.push_back(b[k + 1]->pixel[1] - b[k]->pixel[1]);
+      }
+    }
+    float half_spacing = 2.0f;
+    if (!spacings.empty()) {
+      std::nth_element(spacings.begin(), spacings.begin() + spacings.size() / 2, spacings.end());
+      half_spacing = 0.5f * spacings[spacings.size() / 2];
+    }
+    for (const auto& [first, last] : gaps) {
+      bool free = true;
+      for (size_t i = first; i < last && free; ++i) {
+        const float u = static_cast<float>(pixels[i].x), v = static_cast<float>(pixels[i].y);
+        for (int bi = bucket_of(u - 0.5 * step); bi <= bucket_of(u + 0.5 * step) && free; ++bi) {
+          for (const Sample3D* m : bucket[bi]) {
+            if (m->line_id == new_ids[i] || std::abs(m->pixel[0] - u) > 0.5f * step) continue;
+            const float dv = m->pixel[1] - v;
+            if (std::abs(dv) < half_spacing || (m->line_id < new_ids[i]) != (dv < 0)) free = false;
+          }
+        }
+      }
+      if (!free) std::fill(keep.begin() + first, keep.begin() + last, 0);
+    }
+  }
   filled.reserve(new_points.size());
   for (size_t i = 0; i < new_points.size(); ++i) {
+    if (!keep[i]) continue;
     Sample3D s;
     s.point_in_cam_mm = cv::Vec3f(static_cast<float>(new_points[i].x), static_cast<float>(new_points[i].y),
                                   static_cast<float>(new_points[i].z));

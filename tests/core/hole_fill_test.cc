@@ -2,6 +2,8 @@
 // different lines that share an id are not, and the user can turn filling off.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
 
@@ -55,6 +57,30 @@ TEST(HoleFill, DoesNotJoinTwoLinesThatShareAnId) {
     AddLine(sloped, rig, u, u + 1, 150.0 + 0.1 * (u - 100), 5);
   }
   EXPECT_EQ(FillHoles(sloped, rig, HoleFillOptions{}).size(), 20u);
+}
+
+TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {
+  // Line 5 is hidden over u 200-238 by a nearer surface whose own lines (ids 7 and 8, shifted
+  // down by the nearer depth) cross the place where line 5 would run.
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  for (int id = 4; id <= 6; ++id) {
+    AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
+    AddLine(samples, rig, 240, 340, 150.0 + 8 * (id - 5), id);
+  }
+  AddLine(samples, rig, 204, 236, 151.0, 7);
+  AddLine(samples, rig, 204, 236, 159.0, 8);
+  // Only the free gaps of lines 4 and 6 (whose rows the near lines leave alone) are filled.
+  const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{});
+  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 5; }), 0);
+  // Line 6's bridge would run above line 8's samples but below line 7's (ids out of order at
+  // 151 < 158): not free either. Line 4 (at 142) stays above both and is filled.
+  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 6; }), 0);
+  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 4; }), 20);
+  // The paper's plain interpolation fills all three.
+  HoleFillOptions plain;
+  plain.require_free_place = false;
+  EXPECT_EQ(FillHoles(samples, rig, plain).size(), 60u);
 }
 
 }  // namespace

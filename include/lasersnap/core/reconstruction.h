@@ -214,6 +214,9 @@ struct HoleFillOptions {
   // bridged: they are pieces of two laser lines that labelling gave one id, about one line
   // spacing (8 px) apart, and filling would spread the error (measured on the pot's rim).
   double max_row_mismatch_px = 2.0;
+  // Beyond the paper: a gap is bridged only where no other line's sample lies on the bridge or
+  // on the wrong side of it (a nearer surface hid the line there; hole_fill.cc).
+  bool require_free_place = true;
   void Check() const;
 };
 
