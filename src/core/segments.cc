@@ -169,11 +169,12 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     float last_v;
   };
   std::vector<Open> open, next_open;
+  std::vector<int> claimed, best_for_open;  // reused by every column
   for (int u = 0; u < width; ++u) {
     const auto& col = peaks.columns[u];
     next_open.clear();
-    std::vector<int> claimed(col.size(), -1);  // open index claiming peak
-    std::vector<int> best_for_open(open.size(), -1);
+    claimed.assign(col.size(), -1);  // open index claiming peak
+    best_for_open.assign(open.size(), -1);
     // Each open chain claims its nearest peak; a peak claimed twice goes to the nearer chain.
     for (size_t k = 0; k < open.size(); ++k) {
       const float v = open[k].last_v;
