@@ -10,6 +10,7 @@
 #include <boost/iterator/counting_iterator.hpp>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Orthogonal_k_neighbor_search.h>
+#include <CGAL/Random.h>
 #include <CGAL/Search_traits_3.h>
 #include <CGAL/Search_traits_adapter.h>
 #include <CGAL/Surface_mesh.h>
@@ -132,6 +133,10 @@ Mesh PoissonSurface(const OrientedCloud& cloud, double spacing_factor) {
   for (const auto& x : pn) pts.push_back(x.first);
   const double spacing = CGAL::compute_average_spacing<CGAL::Sequential_tag>(pts, 6u);
   SurfaceMesh sm;
+  // The surface mesher seeds its initial points from CGAL's default generator, whose seed is
+  // the clock: the same cloud gave a different mesh every run (max error 0.48-0.75 mm on the
+  // virtual turntable). A fixed seed makes a scan reproducible.
+  CGAL::get_default_random() = CGAL::Random(0);
   const bool ok = CGAL::poisson_surface_reconstruction_delaunay(
       pn.begin(), pn.end(), CGAL::First_of_pair_property_map<PointNormal>(),
       CGAL::Second_of_pair_property_map<PointNormal>(), sm, spacing * spacing_factor);

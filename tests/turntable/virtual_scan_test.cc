@@ -127,11 +127,10 @@ TEST_F(VirtualScan, PointsAndMeshMatchTheObject) {
     std::printf("faces where the laser saw (%zu samples: centroids + edge midpoints): RMS %.3f mm, p99 %.3f mm, "
                 "max %.3f mm\n", faces.n, faces.rms, faces.p99, faces.max);
     EXPECT_GT(faces.n, seen.size());
-    // Issue target 0.5 mm (vertices and faces): met by the default surface (alpha wrap +
-    // snapping). Poisson's result varies run to run (measured 0.475-0.562 mm max, at the bottom
-    // rim), held to 0.75 mm.
-    EXPECT_LT(mesh.max, method == SurfaceMethod::kAlphaWrap ? 0.5 : 0.75);
-    EXPECT_LT(faces.max, method == SurfaceMethod::kAlphaWrap ? 0.5 : 0.75);
+    // Issue target 0.5 mm (vertices and faces), met by both surfaces. (Poisson's mesher once
+    // seeded from the clock and varied run to run, 0.48-0.75 mm; seeded, it gives 0.44 mm.)
+    EXPECT_LT(mesh.max, 0.5);
+    EXPECT_LT(faces.max, 0.5);
   }
 }
 
