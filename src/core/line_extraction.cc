@@ -25,6 +25,7 @@ void LineExtractionOptions::Check() const {
   }
   if (!(min_albedo_fraction > 0 && min_albedo_fraction <= 1)) ThrowUsage("min albedo fraction must be in (0, 1]");
   if (!(rim_valley_ratio >= 0 && rim_valley_ratio < 1)) ThrowUsage("rim valley ratio must be in [0, 1)");
+  if (min_shadow_rows < 1 || min_shadow_rows > 256) ThrowUsage("min shadow rows must be 1 to 256");
   if (background_half_window_px < 1 || background_half_window_px > 64) ThrowUsage("background window must be 1 to 64 px");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");
@@ -105,9 +106,8 @@ void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background
 // Measured on the realistic head over six noise seeds: ids 72.9-90.7 % without the rim votes
 // dropped, 94.4-95.6 % with them (0.97-0.99 give the same; 0.95 misses the lips at two seeds).
 void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture_bgr, int channel,
-                        float bright_level, float noise, double rim_ratio) {
+                        float bright_level, float noise, double rim_ratio, int min_shadow_rows) {
   constexpr float kMinLineHalfWidth = 2.0f;  // half-maximum width at least assumed for a line
-  constexpr int kMinShadowRows = 6;     // the shadow itself, between the two lines
   constexpr float kMaxShadowRippleNoises = 3.0f;
   constexpr float kMaxShadowRippleOfLine = 0.2f;
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
@@ -134,7 +134,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
           }
           col[k].rim_below = darkest < static_cast<float>(rim_ratio) * side;
         }
-        if (r1 - r0 + 1 < kMinShadowRows) continue;
+        if (r1 - r0 + 1 < min_shadow_rows) continue;  // the shadow itself, between the two lines
         float lo = 1e9f, hi = -1e9f;
         int lit = 0;
         for (int r = r0; r <= r1; ++r) {
@@ -438,7 +438,8 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   }
   // Bands are in row order, so each column is already sorted by v.
   if (normalize) {
-    MarkGapsBelowPeaks(result, s, texture_bgr, ch, bright, static_cast<float>(noise), options.rim_valley_ratio);
+    MarkGapsBelowPeaks(result, s, texture_bgr, ch, bright, static_cast<float>(noise), options.rim_valley_ratio,
+                       options.min_shadow_rows);
   }
   return result;
 }

@@ -136,6 +136,8 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.segments.max_row_jump_px *= k;
   o.segments.min_segment_length_px = scale_int(o.segments.min_segment_length_px);
   o.segments.smoothing_half_window = scale_int(o.segments.smoothing_half_window);
+  o.segments.texture_window_px = scale_int(o.segments.texture_window_px);
+  o.extraction.min_shadow_rows = scale_int(o.extraction.min_shadow_rows);
   o.labels.min_island_length_px = scale_int(o.labels.min_island_length_px);
   o.labels.min_top_line_extent_px = scale_int(o.labels.min_top_line_extent_px);
   o.holes.max_gap_px *= k;

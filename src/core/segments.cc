@@ -12,7 +12,8 @@ void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
       smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
       !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
-      !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1)) {
+      !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) || texture_window_px < 1 ||
+      texture_window_px > 16) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -103,9 +104,10 @@ float BrightAlbedo(const std::vector<Segment>& segments) {
 // it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
 // cut), where the line fades at the step, or where the texture has a narrow valley there
 // (below valley_ratio of both sides), or steps by bridge_ratio across a bridged dropout. Cuts
-// before the smoothing, so no fit reaches across a silhouette.
+// before the smoothing, so no fit reaches across a silhouette. The windows (in peaks, about
+// columns) are w times those of a 640-pixel photo: rims and edges are w times as wide.
 std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio, double valley_ratio,
-                                         double bridge_ratio) {
+                                         double bridge_ratio, int w) {
   const float bright = BrightAlbedo(segments);
   std::vector<Segment> out;
   out.reserve(segments.size());
@@ -113,24 +115,24 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
     const auto& p = seg.peaks;
     const int n = static_cast<int>(p.size());
     int start = 0;
-    for (int i = 2; i + 1 < n; ++i) {
-      const float before = 0.5f * (p[i - 2].albedo + p[i - 1].albedo);
-      const float after = 0.5f * (p[i].albedo + p[i + 1].albedo);
+    for (int i = 2 * w; i + 2 * w - 1 < n; ++i) {
+      const float before = 0.5f * (p[i - 2 * w].albedo + p[i - w].albedo);
+      const float after = 0.5f * (p[i + w - 1].albedo + p[i + 2 * w - 1].albedo);
       const float lo = std::min(before, after), hi = std::max(before, after);
       // The laser line itself fades into a silhouette from both sides (grazing light on the
       // near surface, the far one's line cut off): a dip of its brightness at the step.
       bool dip = false;
-      if (i >= 5 && i + 4 < n) {
-        const float left = std::max({p[i - 5].intensity, p[i - 4].intensity, p[i - 3].intensity});
-        const float right = std::max({p[i + 2].intensity, p[i + 3].intensity, p[i + 4].intensity});
+      if (i >= 5 * w && i + 4 * w < n) {
+        const float left = std::max({p[i - 5 * w].intensity, p[i - 4 * w].intensity, p[i - 3 * w].intensity});
+        const float right = std::max({p[i + 2 * w].intensity, p[i + 3 * w].intensity, p[i + 4 * w].intensity});
         const float here = std::min(p[i - 1].intensity, p[i].intensity);
         dip = here < kMaxDipRatio * std::min(left, right);
         // The rim of a nearer surface is dark in the texture photo (lit by the camera's flash
         // at a grazing angle) and a few pixels wide; the far surface's line can meet the near
         // one's at the same row there, two ids apart (the head's nose: 0.80-0.85 of the
         // dimmer side, every junction of its flanks).
-        const float side = std::min({std::max({p[i - 5].albedo, p[i - 4].albedo, p[i - 3].albedo}),
-                                     std::max({p[i + 2].albedo, p[i + 3].albedo, p[i + 4].albedo})});
+        const float side = std::min({std::max({p[i - 5 * w].albedo, p[i - 4 * w].albedo, p[i - 3 * w].albedo}),
+                                     std::max({p[i + 2 * w].albedo, p[i + 3 * w].albedo, p[i + 4 * w].albedo})});
         const float valley = std::min(p[i - 1].albedo, p[i].albedo);
         if (valley_ratio > 0 && side >= kMinValleySideOfBright * bright && valley < valley_ratio * side) dip = true;
       }
@@ -144,7 +146,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
       if ((lo > 0.f && hi > max_ratio * lo) || dip) {
         out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});
         start = i;
-        ++i;  // the next step shares these peaks
+        i += 2 * w - 1;  // the next steps share these peaks
       }
     }
     if (start == 0) {
@@ -219,7 +221,7 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   }
   if (options.max_albedo_ratio > 0) {
     segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio,
-                                   options.max_bridged_albedo_ratio);
+                                   options.max_bridged_albedo_ratio, options.texture_window_px);
   }
   std::vector<Segment> kept;
   kept.reserve(segments.size());

@@ -40,6 +40,8 @@ struct LineExtractionOptions {
   // surface (LinePeak::rim_below) where the texture photo dips below this share of both peaks'
   // levels. 0 = never. Needs a texture photo.
   double rim_valley_ratio = 0.98;
+  // Rows of a laser shadow between the two lines' tails, at least (scaled with the photo).
+  int min_shadow_rows = 6;
   void Check() const;  // throws Error(kUsage) for nonsense values
 };
 
@@ -106,6 +108,8 @@ struct SegmentOptions {
   // factor already cuts it (a nearer surface's rim hides the line there). 0 = off; only with
   // max_albedo_ratio on.
   double max_bridged_albedo_ratio = 1.1;
+  // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
+  int texture_window_px = 1;
   void Check() const;
 };
 
