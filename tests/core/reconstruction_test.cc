@@ -392,5 +392,31 @@ TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
   EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
 }
 
+TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
+  // The texture tests that cut the nose's lines at their junctions with the face's (rim
+  // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
+  // came out two ids off (harsh head: 10.8 % of the vertices > 4 mm, ids 89.7 %).
+  Rig rig = MakePrototypeRig();
+  const double s = 2.0;
+  rig.camera.image_width = 1280;
+  rig.camera.image_height = 960;
+  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, (rig.camera.cx() + 0.5) * s - 0.5, 0,
+                                         rig.camera.fy() * s, (rig.camera.cy() + 0.5) * s - 0.5, 0, 0, 1);
+  const auto scene = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  const double ids = IdAccuracy(r, *scene, shot.rig);
+  std::printf("1280x960 head harsh: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%, ids %.2f %%\n", stats.rms_inliers_mm,
+              100 * stats.fraction_over_threshold, 100 * sim::MeshCoverage(r.mesh, shot, shot.rig), 100 * ids);
+  EXPECT_LE(stats.fraction_over_threshold, 0.07);  // measured 5.7 %
+  EXPECT_GE(ids, 0.94);                            // measured 94.8 %
+  const ReconstructionOptions scaled = ScaledToImage(ReconstructionOptions{}, 1280);
+  EXPECT_EQ(scaled.segments.texture_window_px, 2);
+  EXPECT_EQ(scaled.extraction.min_shadow_rows, 12);
+}
+
 }  // namespace
 }  // namespace lasersnap
