@@ -392,16 +392,41 @@ TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
   EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
 }
 
+// The prototype rig with a sensor of `width` px (same field of view, pixel centres kept).
+Rig PrototypeRigAtWidth(int width) {
+  Rig rig = MakePrototypeRig();
+  const double s = width / 640.0;
+  rig.camera.image_width = width;
+  rig.camera.image_height = static_cast<int>(std::lround(480 * s));
+  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, (rig.camera.cx() + 0.5) * s - 0.5, 0,
+                                         rig.camera.fy() * s, (rig.camera.cy() + 0.5) * s - 0.5, 0, 0, 1);
+  return rig;
+}
+
+TEST(Reconstruction, SphereAt1600MeetsTheRealisticTargets) {
+  // At 640 px the sphere's lower rim squeezes its lines 3-4 px apart, past what the 3-px
+  // Gaussian resolves (coverage 87.7 %); at 1600 px they are 7-10 px apart.
+  const Rig rig = PrototypeRigAtWidth(1600);
+  const auto scene = sim::MakeScene("sphere");
+  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  const double coverage = sim::MeshCoverage(r.mesh, shot, shot.rig), ids = IdAccuracy(r, *scene, shot.rig);
+  std::printf("1600x1200 sphere realistic: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%, ids %.2f %%\n",
+              stats.rms_inliers_mm, 100 * stats.fraction_over_threshold, 100 * coverage, 100 * ids);
+  EXPECT_LE(stats.rms_inliers_mm, 0.4);
+  EXPECT_LE(stats.fraction_over_threshold, 0.002);
+  EXPECT_GE(coverage, 0.97);
+  EXPECT_GE(ids, 0.995);
+}
+
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   // The texture tests that cut the nose's lines at their junctions with the face's (rim
   // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
   // came out two ids off (harsh head: 10.8 % of the vertices > 4 mm, ids 89.7 %).
-  Rig rig = MakePrototypeRig();
-  const double s = 2.0;
-  rig.camera.image_width = 1280;
-  rig.camera.image_height = 960;
-  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, (rig.camera.cx() + 0.5) * s - 0.5, 0,
-                                         rig.camera.fy() * s, (rig.camera.cy() + 0.5) * s - 0.5, 0, 0, 1);
+  const Rig rig = PrototypeRigAtWidth(1280);
   const auto scene = sim::MakeScene("head");
   sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
   imaging.supersample = 2;
