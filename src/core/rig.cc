@@ -158,4 +158,16 @@ Rig MakePrototypeRig() {
   return rig;
 }
 
+Rig MakePrototypeRig(int image_width) {
+  Rig rig = MakePrototypeRig();
+  const double s = image_width / 640.0;
+  rig.camera.image_width = image_width;
+  rig.camera.image_height = static_cast<int>(std::lround(480 * s));
+  rig.camera.camera_matrix(0, 0) *= s;
+  rig.camera.camera_matrix(1, 1) *= s;
+  rig.camera.camera_matrix(0, 2) = (rig.camera.camera_matrix(0, 2) + 0.5) * s - 0.5;
+  rig.camera.camera_matrix(1, 2) = (rig.camera.camera_matrix(1, 2) + 0.5) * s - 0.5;
+  return rig;
+}
+
 }  // namespace lasersnap

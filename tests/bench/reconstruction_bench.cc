@@ -22,19 +22,6 @@ struct Fixture {
   ReconstructionResult result;  // of a full run, input to the single-stage benchmarks
 };
 
-// The prototype rig scaled to another resolution (same field of view).
-Rig ScaledRig(int width) {
-  Rig rig = MakePrototypeRig();
-  const double s = width / 640.0;
-  rig.camera.image_width = width;
-  rig.camera.image_height = static_cast<int>(480 * s);
-  rig.camera.camera_matrix(0, 0) *= s;
-  rig.camera.camera_matrix(1, 1) *= s;
-  rig.camera.camera_matrix(0, 2) = (rig.camera.camera_matrix(0, 2) + 0.5) * s - 0.5;
-  rig.camera.camera_matrix(1, 2) = (rig.camera.camera_matrix(1, 2) + 0.5) * s - 0.5;
-  return rig;
-}
-
 const Fixture& Get(int width) {
   static std::map<int, std::unique_ptr<Fixture>> cache;
   auto& f = cache[width];
@@ -42,7 +29,7 @@ const Fixture& Get(int width) {
     f = std::make_unique<Fixture>();
     sim::ImagingOptions imaging = sim::RealisticImaging();
     imaging.supersample = 2;
-    const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), ScaledRig(width), imaging);
+    const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), MakePrototypeRig(width), imaging);
     f->rig = shot.rig;
     f->laser_jpeg = shot.laser_jpeg;
     f->texture_jpeg = shot.texture_jpeg;

@@ -19,6 +19,7 @@ namespace {
 struct Metrics {
   double rms_mm = 0, max_mm = 0, over_4mm = 0, coverage = 0, ids_right = 0, texcoord_px = 0;
   size_t vertices = 0, samples = 0;
+  int lines_found = 0;
 };
 
 // Id accuracy over the triangulated samples: the true surface point on each sample's ray and
@@ -370,74 +371,55 @@ TEST(Reconstruction, FacesAreCounterClockwiseSeenFromTheCamera) {
 namespace lasersnap {
 namespace {
 
-TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
-  // The prototype rig at 1600x1200 (same field of view): lines are 2.5x wider and farther apart.
-  Rig rig = MakePrototypeRig();
-  const double s = 2.5;
-  rig.camera.image_width = 1600;
-  rig.camera.image_height = 1200;
-  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, 799.5, 0, rig.camera.fy() * s, 599.5, 0, 0, 1);
-  const auto scene = sim::MakeScene("tilted-plane");
-  sim::ImagingOptions imaging = sim::RealisticImaging();
+// A scene rendered by the prototype rig at another width (supersampled twice), reconstructed
+// with the default options; the figures printed and returned.
+Metrics MeasureAtWidth(const std::string& scene_name, const std::string& preset, int width) {
+  const Rig rig = MakePrototypeRig(width);
+  const auto scene = sim::MakeScene(scene_name);
+  sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 2;
   const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
-  std::printf("1600x1200 tilted-plane realistic: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%\n",
-              stats.rms_inliers_mm, 100 * stats.fraction_over_threshold, 100 * sim::MeshCoverage(r.mesh, shot, shot.rig));
-  EXPECT_GE(r.num_lines_found, 55);  // the tilt takes a few lines out of the frame
-  EXPECT_LE(stats.rms_inliers_mm, 0.4);
-  EXPECT_LE(stats.fraction_over_threshold, 0.002);
-  EXPECT_GE(sim::MeshCoverage(r.mesh, shot, shot.rig), 0.97);
-  EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
+  Metrics m;
+  m.rms_mm = stats.rms_inliers_mm;
+  m.over_4mm = stats.fraction_over_threshold;
+  m.coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+  m.ids_right = IdAccuracy(r, *scene, shot.rig);
+  m.lines_found = r.num_lines_found;
+  std::printf("%dx%d %s %s: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%, ids %.2f %%\n", rig.camera.image_width,
+              rig.camera.image_height, scene_name.c_str(), preset.c_str(), m.rms_mm, 100 * m.over_4mm, 100 * m.coverage,
+              100 * m.ids_right);
+  return m;
 }
 
-// The prototype rig with a sensor of `width` px (same field of view, pixel centres kept).
-Rig PrototypeRigAtWidth(int width) {
-  Rig rig = MakePrototypeRig();
-  const double s = width / 640.0;
-  rig.camera.image_width = width;
-  rig.camera.image_height = static_cast<int>(std::lround(480 * s));
-  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() * s, 0, (rig.camera.cx() + 0.5) * s - 0.5, 0,
-                                         rig.camera.fy() * s, (rig.camera.cy() + 0.5) * s - 0.5, 0, 0, 1);
-  return rig;
+TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
+  // The prototype rig at 1600x1200 (same field of view): lines are 2.5x wider and farther apart.
+  const Metrics m = MeasureAtWidth("tilted-plane", "realistic", 1600);
+  EXPECT_GE(m.lines_found, 55);  // the tilt takes a few lines out of the frame
+  EXPECT_LE(m.rms_mm, 0.4);
+  EXPECT_LE(m.over_4mm, 0.002);
+  EXPECT_GE(m.coverage, 0.97);
+  EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
 }
 
 TEST(Reconstruction, SphereAt1600MeetsTheRealisticTargets) {
   // At 640 px the sphere's lower rim squeezes its lines 3-4 px apart, past what the 3-px
   // Gaussian resolves (coverage 87.7 %); at 1600 px they are 7-10 px apart.
-  const Rig rig = PrototypeRigAtWidth(1600);
-  const auto scene = sim::MakeScene("sphere");
-  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 2;
-  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
-  const double coverage = sim::MeshCoverage(r.mesh, shot, shot.rig), ids = IdAccuracy(r, *scene, shot.rig);
-  std::printf("1600x1200 sphere realistic: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%, ids %.2f %%\n",
-              stats.rms_inliers_mm, 100 * stats.fraction_over_threshold, 100 * coverage, 100 * ids);
-  EXPECT_LE(stats.rms_inliers_mm, 0.4);
-  EXPECT_LE(stats.fraction_over_threshold, 0.002);
-  EXPECT_GE(coverage, 0.97);
-  EXPECT_GE(ids, 0.995);
+  const Metrics m = MeasureAtWidth("sphere", "realistic", 1600);
+  EXPECT_LE(m.rms_mm, 0.4);
+  EXPECT_LE(m.over_4mm, 0.002);
+  EXPECT_GE(m.coverage, 0.97);
+  EXPECT_GE(m.ids_right, 0.995);
 }
 
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   // The texture tests that cut the nose's lines at their junctions with the face's (rim
   // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
   // came out two ids off (harsh head: 10.8 % of the vertices > 4 mm, ids 89.7 %).
-  const Rig rig = PrototypeRigAtWidth(1280);
-  const auto scene = sim::MakeScene("head");
-  sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
-  imaging.supersample = 2;
-  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
-  const double ids = IdAccuracy(r, *scene, shot.rig);
-  std::printf("1280x960 head harsh: rms %.3f mm, > 4 mm %.3f %%, coverage %.2f %%, ids %.2f %%\n", stats.rms_inliers_mm,
-              100 * stats.fraction_over_threshold, 100 * sim::MeshCoverage(r.mesh, shot, shot.rig), 100 * ids);
-  EXPECT_LE(stats.fraction_over_threshold, 0.07);  // measured 5.7 %
-  EXPECT_GE(ids, 0.94);                            // measured 94.8 %
+  const Metrics m = MeasureAtWidth("head", "harsh", 1280);
+  EXPECT_LE(m.over_4mm, 0.07);   // measured 5.7 %
+  EXPECT_GE(m.ids_right, 0.94);  // measured 94.8 %
   const ReconstructionOptions scaled = ScaledToImage(ReconstructionOptions{}, 1280);
   EXPECT_EQ(scaled.segments.texture_window_px, 2);
   EXPECT_EQ(scaled.extraction.min_shadow_rows, 12);

@@ -480,14 +480,7 @@ class MainWindowTest : public QObject {
     // runs use a 1600x1200 pair (the same rig scaled), whose reconstruction takes ~100-300 ms.
     big_pair_dir_ = scratch_ / "head_1600";
     {
-      Rig big = MakePrototypeRig();
-      const double k = 1600.0 / 640.0;
-      big.camera.image_width = 1600;
-      big.camera.image_height = 1200;
-      big.camera.camera_matrix(0, 0) *= k;
-      big.camera.camera_matrix(1, 1) *= k;
-      big.camera.camera_matrix(0, 2) = (big.camera.camera_matrix(0, 2) + 0.5) * k - 0.5;
-      big.camera.camera_matrix(1, 2) = (big.camera.camera_matrix(1, 2) + 0.5) * k - 0.5;
+      const Rig big = MakePrototypeRig(1600);
       sim::ImagingOptions imaging = sim::RealisticImaging();
       imaging.supersample = 1;
       sim::WriteRasterShot(sim::RenderRasterShot(*scene_, big, imaging), big_pair_dir_);

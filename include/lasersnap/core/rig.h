@@ -74,5 +74,8 @@ cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::stri
 // The default rig modelled on the paper's prototype (issue 2): 640x480, horizontal field of
 // view 33.6 degrees, baseline 105 mm, 60 planes whose lines stay in the image from 35 to 55 cm.
 Rig MakePrototypeRig();
+// The same rig with a sensor image_width px wide (4:3, the same field of view, pixel centres
+// kept): for simulated photos of other resolutions.
+Rig MakePrototypeRig(int image_width);
 
 }  // namespace lasersnap
