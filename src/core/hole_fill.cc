@@ -100,7 +100,7 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
   // realistic head: 23 % of the filled samples were more than 4 mm off, bridging in front of
   // or behind the nose and lips.
   std::vector<char> keep(new_points.size(), 1);
-  if (options.require_free_place) {
+  if (options.require_free_place && !gaps.empty()) {
     // Measured samples by column bucket (the sampling step), and the median line spacing there.
     const int num_buckets = static_cast<int>(std::lround(rig.camera.image_width / static_cast<double>(step))) + 2;
     std::vector<std::vector<const Sample3D*>> bucket(std::max(1, num_buckets));

@@ -89,6 +89,14 @@ struct Neighbour {
   float weight;
 };
 
+// Photos w times 640 px wide have w times the peaks per line: counts tuned at 640 px scale by w.
+int WidthScale(const Rig& rig) { return std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0))); }
+
+// The first peak of a column (sorted by row) at or below row v.
+std::vector<Entry>::const_iterator FirstAtOrBelow(const std::vector<Entry>& col, float v) {
+  return std::lower_bound(col.begin(), col.end(), v, [](const Entry& e, float row) { return e.v < row; });
+}
+
 // Nominal image spacing (px) between line i and i+1 on a fronto-parallel surface at a = 0:
 // v_i = cy + fy (d/Z - tan(theta_i)), so v_{i+1} - v_i = fy (tan(theta_i) - tan(theta_{i+1})).
 double NominalSpacingPx(const Rig& rig) {
@@ -134,7 +142,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
   constexpr int kMaxOffset = 2;
   // Lengths in peaks at 640 px width; larger photos have proportionally more peaks per line,
   // and vote with every scale-th peak so that the counts (and the time) stay those of 640 px.
-  const int scale = std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0)));
+  const int scale = WidthScale(rig);
   const int kMaxCheckedLength = kMaxCheckedLengthAt640 * scale;  // longer segments are only ever trusted
   const int kTrustedLength = 24 * scale;
   constexpr int kMinAgreeing = 3;
@@ -172,8 +180,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       // The two nearest trusted peaks above p in its column, and below.
       std::array<Near, 2> above{}, below{};
       int num_above = 0, num_below = 0;
-      const auto first_below = std::lower_bound(col.begin(), col.end(), p.v,
-                                                [](const Entry& e, float v) { return e.v < v; });
+      const auto first_below = FirstAtOrBelow(col, p.v);
       for (auto it = first_below; it != col.begin() && num_above < 2;) {
         --it;
         if (usable(*it, above[num_above])) ++num_above;
@@ -255,6 +262,37 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
   return moved;
 }
 
+// Two labelled segments of one component: their votes can be weighed against their labels.
+bool Comparable(const std::vector<int>& label, const std::vector<int>& component, int a, int b) {
+  return label[a] != INT32_MIN && label[b] != INT32_MIN && component[a] == component[b];
+}
+
+// The labels agree with a's vote to nb (L_other - L_a = step).
+bool Satisfied(const std::vector<int>& label, const std::vector<int>& component, int a, const Neighbour& nb) {
+  return Comparable(label, component, a, nb.other) && label[nb.other] - label[a] == nb.step;
+}
+
+// Blocks of segments held together by strong agreeing votes: union-find over the votes of
+// weight >= kRigidWeight that the labels satisfy. Returns each segment's block (a root index).
+constexpr float kRigidWeight = 3.0f;
+std::vector<int> RigidBlockRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                 const std::vector<int>& label) {
+  const int n = static_cast<int>(graph.size());
+  std::vector<int> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];  // path halving
+    return x;
+  };
+  for (int a = 0; a < n; ++a) {
+    for (const Neighbour& nb : graph[a]) {
+      if (nb.other > a && nb.weight >= kRigidWeight && Satisfied(label, component, a, nb)) parent[find(a)] = find(nb.other);
+    }
+  }
+  for (int a = 0; a < n; ++a) parent[a] = find(a);
+  return parent;
+}
+
 // Integer polish of the robust fit (beyond the paper). The IRLS minimises sum_e w_e |L_b - L_a
 // - n_e| over real labels; rounding can leave a whole block of lines (say the lower half of a
 // nose, held together by long agreeing votes) one id off when the L1 optimum is flat between
@@ -265,39 +303,21 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
 // rounded, 256.7 with the lower nose one id up, where its true ids are.
 void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                      std::vector<int>& label) {
-  constexpr float kRigidWeight = 3.0f;
   constexpr int kMaxShift = 2;
   constexpr int kMaxMoves = 64;
   const int n = static_cast<int>(graph.size());
-  auto valid = [&](int a, int b) {
-    return label[a] != INT32_MIN && label[b] != INT32_MIN && component[a] == component[b];
-  };
   for (int move = 0; move < kMaxMoves; ++move) {
-    // Blocks: union-find over strong satisfied votes.
-    std::vector<int> parent(n);
-    std::iota(parent.begin(), parent.end(), 0);
-    auto find = [&](int x) {
-      while (parent[x] != x) x = parent[x] = parent[parent[x]];  // path halving
-      return x;
-    };
-    for (int a = 0; a < n; ++a) {
-      for (const Neighbour& nb : graph[a]) {
-        if (nb.other > a && valid(a, nb.other) && nb.weight >= kRigidWeight &&
-            label[nb.other] - label[a] == nb.step) {
-          parent[find(a)] = find(nb.other);
-        }
-      }
-    }
+    const std::vector<int> block = RigidBlockRoots(graph, component, label);
     // Cost change of shifting each block by d: only the votes that leave the block change.
     std::unordered_map<int, std::array<double, 2 * kMaxShift + 1>> delta;
     std::unordered_map<int, int> block_size;
     for (int a = 0; a < n; ++a) {
       if (label[a] == INT32_MIN) continue;
-      const int ra = find(a);
+      const int ra = block[a];
       ++block_size[ra];
       auto& d = delta[ra];
       for (const Neighbour& nb : graph[a]) {
-        if (!valid(a, nb.other) || find(nb.other) == ra) continue;
+        if (!Comparable(label, component, a, nb.other) || block[nb.other] == ra) continue;
         // Vote L_other - L_a = step; shifting a's block by s changes the residual by -s.
         const int res = label[nb.other] - label[a] - nb.step;
         for (int k = 0; k <= 2 * kMaxShift; ++k) {
@@ -327,7 +347,7 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
     }
     if (best_block < 0) return;
     for (int a = 0; a < n; ++a) {
-      if (label[a] != INT32_MIN && find(a) == best_block) label[a] += best_shift;
+      if (label[a] != INT32_MIN && block[a] == best_block) label[a] += best_shift;
     }
   }
 }
@@ -347,34 +367,19 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
   const int n = static_cast<int>(graph.size());
   std::vector<char> weak(n, 0);
   if (min_attachment <= 0) return weak;
-  constexpr float kRigidWeight = 3.0f;
-  std::vector<int> parent(n);
-  std::iota(parent.begin(), parent.end(), 0);
-  auto find = [&](int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  auto satisfied = [&](int a, const Neighbour& nb) {
-    return label[a] != INT32_MIN && label[nb.other] != INT32_MIN && component[a] == component[nb.other] &&
-           label[nb.other] - label[a] == nb.step;
-  };
-  for (int a = 0; a < n; ++a) {
-    for (const Neighbour& nb : graph[a]) {
-      if (nb.other > a && nb.weight >= kRigidWeight && satisfied(a, nb)) parent[find(a)] = find(nb.other);
-    }
-  }
+  const std::vector<int> block = RigidBlockRoots(graph, component, label);
   std::vector<double> attachment(n, 0.0);
   std::vector<int> longest(n, 0);
   for (int a = 0; a < n; ++a) {
-    const int ra = find(a);
+    const int ra = block[a];
     longest[ra] = std::max(longest[ra], static_cast<int>(segments[a].peaks.size()));
     for (const Neighbour& nb : graph[a]) {
-      if (find(nb.other) != ra && satisfied(a, nb)) attachment[ra] += nb.weight;
+      if (block[nb.other] != ra && Satisfied(label, component, a, nb)) attachment[ra] += nb.weight;
     }
   }
-  const int anchor = find(anchor_segment);
+  const int anchor = block[anchor_segment];
   for (int a = 0; a < n; ++a) {
-    const int ra = find(a);
+    const int ra = block[a];
     if (ra != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
         attachment[ra] < min_attachment && longest[ra] > min_longest) {
       weak[a] = 1;
@@ -754,9 +759,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int s = 0; s < num_segments; ++s) labelled[s] = component[s] == main_comp;
   // Blocks that hang on the skeleton by a thread are dropped, not placed as islands: the
   // island rule would put them where the same few ambiguous gaps say.
-  const int scale = std::max(1, static_cast<int>(std::lround(rig.camera.image_width / 640.0)));
   const std::vector<char> weak = WeaklyAttachedBlocks(graph, component, label, segments, roots.front(),
-                                                      options.min_block_attachment, kMaxCheckedLengthAt640 * scale);
+                                                      options.min_block_attachment, kMaxCheckedLengthAt640 * WidthScale(rig));
   for (int s = 0; s < num_segments; ++s) {
     if (weak[s]) labelled[s] = 0;
   }
@@ -817,7 +821,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           const auto& col = columns[p.u];
           const Entry* above = nullptr;
           const Entry* below = nullptr;
-          auto it = std::lower_bound(col.begin(), col.end(), p.v, [](const Entry& e, float v) { return e.v < v; });
+          const auto it = FirstAtOrBelow(col, p.v);
           for (auto up = it; up != col.begin();) {
             --up;
             if (labelled[up->segment]) {

@@ -267,11 +267,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         for (int r = band * texture_bgr.rows / num_hist_bands; r < (band + 1) * texture_bgr.rows / num_hist_bands; ++r) {
           if (r % step != 0) continue;
           const uchar* row = texture_bgr.ptr<uchar>(r);
-          if (step == 1) {
-            for (int c = 0; c < texture_bgr.cols; ++c) ++h[c & 3][row[3 * c + ch]];
-          } else {
-            for (int c = 0, k = 0; c < texture_bgr.cols; c += step, ++k) ++h[k & 3][row[3 * c + ch]];
-          }
+          for (int c = 0, k = 0; c < texture_bgr.cols; c += step, ++k) ++h[k & 3][row[3 * c + ch]];
         }
       }
     });
