@@ -12,7 +12,8 @@ void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
       smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
       !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
-      !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) || texture_window_px < 1 ||
+      !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
+      !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || texture_window_px < 1 ||
       texture_window_px > 16) {
     ThrowUsage("segment options must be positive");
   }
@@ -158,6 +159,105 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double m
   return out;
 }
 
+// The texture level of a segment's peaks from..to (inclusive, clamped), averaged.
+float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
+  from = std::max(from, 0);
+  to = std::min(to, static_cast<int>(p.size()) - 1);
+  float sum = 0.f;
+  for (int i = from; i <= to; ++i) sum += p[i].albedo;
+  return to >= from ? sum / static_cast<float>(to - from + 1) : 0.f;
+}
+
+// Cuts a segment where it runs on, at the same row, through a column where the lines just
+// above and just below it both end and new ones begin (an occluding rim that every other line
+// shows), and the texture under it steps by min_ratio or more across. At a cheek's outer rim
+// the flank's line k + 2 meets the face's line k at the same row: the depth step (15 mm on the
+// clean head) shifts the line by two spacings exactly, so the chain runs straight on, but the
+// flank lines above and below it end there while the face's begin. Left joined, the long
+// segment takes the face's id and pulls the flank's lines one or two ids off. The neighbours
+// must be solid lines (min_neighbour peaks): fragments under noise come and go anywhere.
+// Windows are w times those of a 640-pixel photo.
+std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, double min_ratio, int w) {
+  const int window = 4 * w, min_neighbour = 12 * w;
+  const int num = static_cast<int>(segments.size());
+  int width = 0;
+  std::vector<int> offset(num + 1, 0);  // peak i of segment s is flat index offset[s] + i
+  for (int si = 0; si < num; ++si) {
+    width = std::max(width, segments[si].last_u() + 1);
+    offset[si + 1] = offset[si] + static_cast<int>(segments[si].peaks.size());
+  }
+  // The segments just above and below every peak in its column (-1: none), from the peaks
+  // bucketed by column and sorted by row.
+  const int total = offset[num];
+  std::vector<int> segment_of(total), column_start(width + 1, 0);
+  for (const Segment& s : segments) {
+    for (const LinePeak& p : s.peaks) ++column_start[p.u + 1];
+  }
+  for (int u = 0; u < width; ++u) column_start[u + 1] += column_start[u];
+  std::vector<std::pair<float, int>> by_column(total);  // (row, flat index)
+  std::vector<int> fill(column_start.begin(), column_start.end() - 1);
+  for (int si = 0; si < num; ++si) {
+    const auto& p = segments[si].peaks;
+    for (size_t i = 0; i < p.size(); ++i) {
+      const int flat = offset[si] + static_cast<int>(i);
+      segment_of[flat] = si;
+      by_column[fill[p[i].u]++] = {p[i].v, flat};
+    }
+  }
+  std::vector<int> above(total, -1), below(total, -1);
+  for (int u = 0; u < width; ++u) {
+    const auto first = by_column.begin() + column_start[u], last = by_column.begin() + column_start[u + 1];
+    std::sort(first, last, [](const auto& x, const auto& y) { return x.first < y.first; });
+    for (auto it = first; it != last; ++it) {
+      if (it != first) above[it->second] = segment_of[(it - 1)->second];
+      if (it + 1 != last) below[it->second] = segment_of[(it + 1)->second];
+    }
+  }
+  auto solid = [&](int s) { return s >= 0 && static_cast<int>(segments[s].peaks.size()) >= min_neighbour; };
+  // All cuts are found first: the neighbours' extents are read from the segments as they came.
+  std::vector<std::vector<int>> cuts(num);
+  for (int si = 0; si < num; ++si) {
+    const auto& p = segments[si].peaks;
+    const int n = static_cast<int>(p.size());
+    if (n >= 2 * window) {
+      const int* a = above.data() + offset[si];
+      const int* b = below.data() + offset[si];
+      for (int i = window; i + window <= n; ++i) {
+        // Neighbours window columns before and after; in between, either may be missing.
+        const int a1 = a[i - window], b1 = b[i - window];
+        const int a2 = a[i + window - 1], b2 = b[i + window - 1];
+        if (a1 == a2 || b1 == b2 || !solid(a1) || !solid(b1) || !solid(a2) || !solid(b2)) continue;
+        // The old neighbours end and the new ones begin at one rim (within a few columns).
+        const int u_end = std::max(segments[a1].last_u(), segments[b1].last_u());
+        const int u_start = std::min(segments[a2].first_u(), segments[b2].first_u());
+        if (u_end >= p[i + window - 1].u || u_start <= p[i - window].u || u_start < u_end - 1 || u_start > u_end + 3) continue;
+        int c = i - window + 1;
+        while (c < i + window - 1 && p[c].u < u_start) ++c;
+        const float before = MeanAlbedo(p, c - 6 * w, c - 3 * w), after = MeanAlbedo(p, c + 2 * w, c + 5 * w);
+        if (std::min(before, after) <= 0.f || std::max(before, after) < min_ratio * std::min(before, after)) continue;
+        cuts[si].push_back(c);
+        i = c + window;
+      }
+    }
+  }
+  std::vector<Segment> out;
+  out.reserve(segments.size());
+  for (size_t si = 0; si < segments.size(); ++si) {
+    if (cuts[si].empty()) {
+      out.push_back(std::move(segments[si]));
+      continue;
+    }
+    const auto& p = segments[si].peaks;
+    int start = 0;
+    cuts[si].push_back(static_cast<int>(p.size()));
+    for (int c : cuts[si]) {
+      out.push_back(Segment{{p.begin() + start, p.begin() + c}, -1});
+      start = c;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options) {
@@ -223,10 +323,17 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio,
                                    options.max_bridged_albedo_ratio, options.texture_window_px);
   }
+  auto long_enough = [&](const Segment& s) { return static_cast<int>(s.peaks.size()) >= options.min_segment_length_px; };
+  segments.erase(std::remove_if(segments.begin(), segments.end(), [&](const Segment& s) { return !long_enough(s); }),
+                 segments.end());
+  if (options.min_junction_albedo_ratio > 0) {
+    // Among the lines that are kept: noise fragments are no rim.
+    segments = SplitAtOcclusionJunctions(std::move(segments), options.min_junction_albedo_ratio, options.texture_window_px);
+  }
   std::vector<Segment> kept;
   kept.reserve(segments.size());
   for (Segment& s : segments) {
-    if (static_cast<int>(s.peaks.size()) >= options.min_segment_length_px) {
+    if (long_enough(s)) {
       SmoothAlongSegment(s, options.smoothing_half_window);
       kept.push_back(std::move(s));
     }

@@ -296,6 +296,50 @@ TEST(Segments, LinesAreCutAtTheDarkRimOfANearerSurface) {
 }
 
 
+// A cheek's outer rim: a depth step of exactly two line spacings makes the flank's line k + 2
+// run on into the face's line k at the same row. The lines above and below it end at the rim
+// and new ones begin (here a 3-column gap, too wide to bridge), and the texture under it steps
+// 90 -> 120 (1.33x, below the general texture-edge cut): it is cut there. Without the texture
+// step, or with neighbours that run on through the same columns, it is not.
+TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
+  auto make = [](float albedo_right, bool rim) {
+    LinePeaks peaks;
+    peaks.image_size = cv::Size(200, 120);
+    peaks.columns.resize(200);
+    for (int u = 0; u < 200; ++u) {
+      for (int k = 0; k < 5; ++k) {
+        const bool middle = k == 2;
+        if (rim && !middle && u >= 100 && u <= 101) continue;  // the rim: only the middle line goes on
+        LinePeak p;
+        p.u = u;
+        p.v = 40.f + 8.f * k;
+        p.intensity = 150.f;
+        p.width_px = 2.5f;
+        p.albedo = u < 100 ? 90.f : albedo_right;
+        peaks.columns[u].push_back(p);
+      }
+    }
+    return peaks;
+  };
+  auto middle_pieces = [](const std::vector<Segment>& segs) {
+    std::vector<const Segment*> out;
+    for (const Segment& s : segs) {
+      if (std::abs(s.peaks[0].v - 56.f) < 1.f) out.push_back(&s);
+    }
+    return out;
+  };
+  const std::vector<Segment> cut = GroupIntoSegments(make(120.f, true), SegmentOptions{});
+  const auto pieces = middle_pieces(cut);
+  ASSERT_EQ(pieces.size(), 2u);
+  EXPECT_NEAR(std::min(pieces[0]->last_u(), pieces[1]->last_u()), 101, 1);
+  EXPECT_EQ(cut.size(), 10u);  // the other four lines end and begin at the rim
+  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(100.f, true), SegmentOptions{})).size(), 1u);
+  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(120.f, false), SegmentOptions{})).size(), 1u);
+  SegmentOptions off;
+  off.min_junction_albedo_ratio = 0;
+  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(120.f, true), off)).size(), 1u);
+}
+
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic
 // fit over +-h peaks for every peak, also across bridged column gaps and at 1600-px columns.
 TEST(Segments, SmoothingIsTheLocalQuadraticFit) {
