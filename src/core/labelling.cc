@@ -116,8 +116,9 @@ double NominalSpacingPx(const Rig& rig) {
 // (about 10 mm at 45 cm) in front of or behind the surface its neighbours describe. Each
 // segment is triangulated (Eq. 1) under its own id and under ids up to two lines away, and its
 // depth in every column is compared with the depth the neighbouring lines predict there: the
-// nearest trusted lines above and below, interpolated, or two on one side, extrapolated. An id
-// agrees in a column when it lands within half the depth step between two lines.
+// nearest trusted lines above and below, interpolated, or two on one side, extrapolated (at a
+// depth edge between the two sides, either side's own prediction). An id agrees in a column
+// when it lands within half the depth step between two lines.
 //  - Segments longer than kTrustedLength carry the skeleton and are trusted; shorter ones must
 //    be vouched for by trusted neighbours (at least kMinAgreeing columns) and become trusted in
 //    turn, so a chain of fragments down a rim is verified outward from the solid lines. What no
@@ -197,6 +198,24 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       else if (num_above == 2) z_expected = along(above[1], above[0], p.v);
       else if (num_below == 2) z_expected = along(below[0], below[1], p.v);
       else continue;
+      // A depth edge between the neighbours (the underside of a nose above the face): when
+      // each side's own prediction (extrapolated from two lines, or one line's depth) differs
+      // from the other side's by more than a line's depth step, p lies on one of the two
+      // surfaces, and an id agrees when it fits either side. The interpolation across the edge
+      // puts p on neither: it moved the nose's lowest lines one id down on the clean head.
+      double z_other = 0.0;
+      bool edge = false;
+      if (num_above >= 1 && num_below >= 1 && num_above + num_below >= 3) {
+        const double z_above = num_above == 2 ? along(above[1], above[0], p.v) : above[0].z;
+        const double z_below = num_below == 2 ? along(below[0], below[1], p.v) : below[0].z;
+        const int i0 = std::clamp(id, 0, num_lines - 2);
+        const double line_step = std::abs(depth(p.v, i0 + 1) - depth(p.v, i0));
+        if (std::abs(z_above - z_below) > line_step) {
+          edge = true;
+          z_expected = z_above;
+          z_other = z_below;
+        }
+      }
       const int above_id = num_above ? above[0].id : -1, below_id = num_below ? below[0].id : num_lines;
       bool any = false;
       for (int k = -kMaxOffset; k <= kMaxOffset; ++k) {
@@ -205,7 +224,9 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         any = true;
         const double z = depth(p.v, i);
         const double step = std::abs(depth(p.v, i + 1 < num_lines ? i + 1 : i - 1) - z);
-        if (std::abs(z - z_expected) < 0.5 * step) ++votes.agree[k + kMaxOffset];
+        if (std::abs(z - z_expected) < 0.5 * step || (edge && std::abs(z - z_other) < 0.5 * step)) {
+          ++votes.agree[k + kMaxOffset];
+        }
       }
       votes.columns += any;
     }

@@ -24,17 +24,21 @@ struct Metrics {
 
 // Id accuracy over the triangulated samples: the true surface point on each sample's ray and
 // the plane nearest to it in elevation.
-double IdAccuracy(const ReconstructionResult& r, const sim::Scene& scene, const Rig& rig) {
+// Share of the kept samples (optionally those inside region, pixels) with their true line id.
+double IdAccuracy(const ReconstructionResult& r, const sim::Scene& scene, const Rig& rig,
+                  const cv::Rect2d& region = cv::Rect2d(-1e9, -1e9, 2e9, 2e9), size_t* count = nullptr) {
   std::vector<cv::Point2d> px;
   for (const Sample3D& s : r.cleanup.kept) px.emplace_back(s.pixel[0], s.pixel[1]);
   const auto n = UndistortToNormalized(px, rig.camera);
   size_t right = 0, total = 0;
   for (size_t i = 0; i < px.size(); ++i) {
+    if (!region.contains(px[i])) continue;
     const auto hit = scene.Intersect({0, 0, 0}, {n[i].x, n[i].y, 1.0});
     if (!hit || !scene.IsObject(hit->point_in_scene_mm)) continue;
     ++total;
     right += sim::TrueLineIdAtPoint(hit->point_in_scene_mm, rig) == r.cleanup.kept[i].line_id;
   }
+  if (count) *count = total;
   return total ? static_cast<double>(right) / total : 0.0;
 }
 
@@ -108,7 +112,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.012, 0.90, 0.99, false}},
+      {"head/clean", {0.3, 0.008, 0.90, 0.995, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
@@ -249,6 +253,24 @@ TEST(Reconstruction, LaserShadowAboveTheNoseIsFoundAndFixesTheNose) {
   const ReconstructionResult r0 = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, without);
   const ReconstructionResult r1 = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
   EXPECT_GT(IdAccuracy(r1, *head, shot.rig), IdAccuracy(r0, *head, shot.rig) + 0.03);
+}
+
+// The depth check at a depth edge (labelling, CheckSurfaceContinuity): the nose's two lowest
+// lines run on its underside, 4-5 px above the face's next line, which lies 20 mm farther back.
+// Interpolating the depth between the nose's line above and the face's below put them on
+// neither surface and moved them one id down (clean head: 24 of the 45 samples in this box
+// wrong); each side's own prediction keeps them.
+TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
+  const auto head = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("clean");
+  imaging.supersample = 3;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  size_t count = 0;
+  const double right = IdAccuracy(r, *head, shot.rig, cv::Rect2d(306, 305, 28, 15), &count);
+  EXPECT_GE(count, 30u);
+  // (Two samples stay off: the face's line 40 runs two columns into the nose's line 38.)
+  EXPECT_GE(right, 0.93) << count << " samples";
 }
 
 // The head's nearer surfaces (nose, lips, cheek flanks) under realistic imaging, over three
