@@ -843,21 +843,32 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           const Entry* above = nullptr;
           const Entry* below = nullptr;
           const auto it = FirstAtOrBelow(col, p.v);
+          auto from = col.begin(), to = col.end();  // the peaks from above down to below
           for (auto up = it; up != col.begin();) {
             --up;
             if (labelled[up->segment]) {
               above = &*up;
+              from = up;
               break;
             }
           }
           for (auto down = it; down != col.end(); ++down) {
             if (down->v > p.v && labelled[down->segment]) {
               below = &*down;
+              to = down;
               break;
             }
           }
+          // A nearer surface's rim between them hides an unknown number of lines (as for the
+          // votes): neither the interpolation nor the spacing count holds there. On the clean
+          // head the lips' top line, an island between the nose's last line and the chin,
+          // came out one id off by interpolating over the hidden lip lines.
+          bool rim = false;
+          for (auto q = from; q != to && !rim; ++q) rim = q->rim_below;
           int candidate = INT32_MIN;
-          if (above && below) {
+          if (rim) {
+            // this column votes for nothing
+          } else if (above && below) {
             const int la = label[above->segment], lb = label[below->segment];
             if (lb - la < 2) continue;  // no room between them: this column votes for nothing
             const double t = (p.v - above->v) / (below->v - above->v);
