@@ -168,9 +168,9 @@ float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
   return to >= from ? sum / static_cast<float>(to - from + 1) : 0.f;
 }
 
-// Cuts a segment where it runs on, at the same row, through a column where the lines just
-// above and just below it both end and new ones begin (an occluding rim that every other line
-// shows), and the texture under it steps by min_ratio or more across. At a cheek's outer rim
+// Cuts a segment where it runs on, at the same row, through a column where the line just
+// above or just below it (or both) ends and a new one begins (an occluding rim that the other
+// lines show), and the texture under it steps by min_ratio or more across. At a cheek's outer rim
 // the flank's line k + 2 meets the face's line k at the same row: the depth step (15 mm on the
 // clean head) shifts the line by two spacings exactly, so the chain runs straight on, but the
 // flank lines above and below it end there while the face's begin. Left joined, the long
@@ -214,6 +214,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, do
     }
   }
   auto solid = [&](int s) { return s >= 0 && static_cast<int>(segments[s].peaks.size()) >= min_neighbour; };
+  const float bright = BrightAlbedo(segments);
   // All cuts are found first: the neighbours' extents are read from the segments as they came.
   std::vector<std::vector<int>> cuts(num);
   for (int si = 0; si < num; ++si) {
@@ -226,15 +227,24 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, do
         // Neighbours window columns before and after; in between, either may be missing.
         const int a1 = a[i - window], b1 = b[i - window];
         const int a2 = a[i + window - 1], b2 = b[i + window - 1];
-        if (a1 == a2 || b1 == b2 || !solid(a1) || !solid(b1) || !solid(a2) || !solid(b2)) continue;
-        // The old neighbours end and the new ones begin at one rim (within a few columns).
-        const int u_end = std::max(segments[a1].last_u(), segments[b1].last_u());
-        const int u_start = std::min(segments[a2].first_u(), segments[b2].first_u());
-        if (u_end >= p[i + window - 1].u || u_start <= p[i - window].u || u_start < u_end - 1 || u_start > u_end + 3) continue;
+        // On one side at least, the old neighbour ends and a new one begins at the rim (within
+        // a few columns). Both sides need not: next to a line that runs on through the rim,
+        // another often does too (realistic head's right cheek, two adjacent lines).
+        auto switches = [&](int old_one, int new_one) {
+          if (old_one == new_one || !solid(old_one) || !solid(new_one)) return false;
+          const int u_end = segments[old_one].last_u(), u_start = segments[new_one].first_u();
+          return u_end < p[i + window - 1].u && u_start > p[i - window].u && u_start >= u_end - 1 && u_start <= u_end + 3;
+        };
+        const bool above_switches = switches(a1, a2), below_switches = switches(b1, b2);
+        if (!above_switches && !below_switches) continue;
+        const int u_start = std::min(above_switches ? segments[a2].first_u() : INT32_MAX,
+                                     below_switches ? segments[b2].first_u() : INT32_MAX);
         int c = i - window + 1;
         while (c < i + window - 1 && p[c].u < u_start) ++c;
+        // The texture steps across, on lit surfaces: on a dark patch its noise steps as much.
         const float before = MeanAlbedo(p, c - 6 * w, c - 3 * w), after = MeanAlbedo(p, c + 2 * w, c + 5 * w);
-        if (std::min(before, after) <= 0.f || std::max(before, after) < min_ratio * std::min(before, after)) continue;
+        const float lo = std::min(before, after), hi = std::max(before, after);
+        if (lo < kMinValleySideOfBright * bright || hi < min_ratio * lo) continue;
         cuts[si].push_back(c);
         i = c + window;
       }

@@ -299,45 +299,63 @@ TEST(Segments, LinesAreCutAtTheDarkRimOfANearerSurface) {
 // A cheek's outer rim: a depth step of exactly two line spacings makes the flank's line k + 2
 // run on into the face's line k at the same row. The lines above and below it end at the rim
 // and new ones begin (here a 3-column gap, too wide to bridge), and the texture under it steps
-// 90 -> 120 (1.33x, below the general texture-edge cut): it is cut there. Without the texture
-// step, or with neighbours that run on through the same columns, it is not.
+// 90 -> 120 (1.33x, below the general texture-edge cut): it is cut there. A rim on one side is
+// enough (next to one line that runs on, another often does too). Without the texture step,
+// with it on a dark patch (20 -> 27), or with neighbours that run on through the same columns,
+// it is not cut.
 TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
-  auto make = [](float albedo_right, bool rim) {
+  auto make = [](float albedo_left, float albedo_right, bool rim_above, bool rim_below) {
     LinePeaks peaks;
     peaks.image_size = cv::Size(200, 120);
     peaks.columns.resize(200);
     for (int u = 0; u < 200; ++u) {
       for (int k = 0; k < 5; ++k) {
-        const bool middle = k == 2;
-        if (rim && !middle && u >= 100 && u <= 101) continue;  // the rim: only the middle line goes on
+        const bool rim = k < 2 ? rim_above : rim_below;  // line 2 is the one that runs on
+        if (k != 2 && rim && u >= 100 && u <= 101) continue;
         LinePeak p;
         p.u = u;
         p.v = 40.f + 8.f * k;
         p.intensity = 150.f;
         p.width_px = 2.5f;
-        p.albedo = u < 100 ? 90.f : albedo_right;
+        p.albedo = u < 100 ? albedo_left : albedo_right;
+        peaks.columns[u].push_back(p);
+      }
+    }
+    // The lit level elsewhere in the photo (the bright level is a high percentile).
+    for (int u = 0; u < 200; ++u) {
+      for (int k = 0; k < 5; ++k) {
+        LinePeak p;
+        p.u = u;
+        p.v = 100.f + 4.f * k;
+        p.intensity = 150.f;
+        p.width_px = 2.5f;
+        p.albedo = 120.f;
         peaks.columns[u].push_back(p);
       }
     }
     return peaks;
   };
-  auto middle_pieces = [](const std::vector<Segment>& segs) {
+  auto pieces_of_line_2 = [](const std::vector<Segment>& segs) {
     std::vector<const Segment*> out;
     for (const Segment& s : segs) {
       if (std::abs(s.peaks[0].v - 56.f) < 1.f) out.push_back(&s);
     }
     return out;
   };
-  const std::vector<Segment> cut = GroupIntoSegments(make(120.f, true), SegmentOptions{});
-  const auto pieces = middle_pieces(cut);
-  ASSERT_EQ(pieces.size(), 2u);
-  EXPECT_NEAR(std::min(pieces[0]->last_u(), pieces[1]->last_u()), 101, 1);
-  EXPECT_EQ(cut.size(), 10u);  // the other four lines end and begin at the rim
-  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(100.f, true), SegmentOptions{})).size(), 1u);
-  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(120.f, false), SegmentOptions{})).size(), 1u);
+  auto pieces = [&](float left, float right, bool above, bool below, const SegmentOptions& o = SegmentOptions{}) {
+    return pieces_of_line_2(GroupIntoSegments(make(left, right, above, below), o)).size();
+  };
+  const auto cut = pieces_of_line_2(GroupIntoSegments(make(90.f, 120.f, true, true), SegmentOptions{}));
+  ASSERT_EQ(cut.size(), 2u);
+  EXPECT_NEAR(std::min(cut[0]->last_u(), cut[1]->last_u()), 101, 1);
+  EXPECT_EQ(pieces(90.f, 120.f, true, false), 2u);
+  EXPECT_EQ(pieces(90.f, 120.f, false, true), 2u);
+  EXPECT_EQ(pieces(100.f, 100.f, true, true), 1u);
+  EXPECT_EQ(pieces(20.f, 27.f, true, true), 1u);
+  EXPECT_EQ(pieces(90.f, 120.f, false, false), 1u);
   SegmentOptions off;
   off.min_junction_albedo_ratio = 0;
-  EXPECT_EQ(middle_pieces(GroupIntoSegments(make(120.f, true), off)).size(), 1u);
+  EXPECT_EQ(pieces(90.f, 120.f, true, true, off), 1u);
 }
 
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic

@@ -112,13 +112,13 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.003, 0.90, 0.998, false}},
+      {"head/clean", {0.3, 0.002, 0.90, 0.998, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.055, 0.90, 0.95, false}},
+      {"head/realistic", {0.4, 0.048, 0.90, 0.955, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
@@ -278,10 +278,10 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
 // the flash at a grazing angle): lines are cut at a rim they run across (segments: the nose's
 // flanks join its lines to the face's at the same rows, two ids apart), and no vote is taken
 // across a rim between two peaks of a column (labelling: the gap hides an unknown number of
-// lines). Measured ids, neither / cuts only / rims only / both: seed 1 90.1/92.0/90.1/95.6,
-// seed 2 72.8/72.9/89.6/94.8, seed 3 89.6/89.7/90.0/95.0 %. Without the rim votes, seed 1
-// needs the integer polish of the robust fit (MoveRigidBlocks) to get its lower nose right:
-// 92.0 -> 95.3 %.
+// lines). Measured ids, neither / cuts only / rims only / both: seed 1 90.6/91.2/90.6/96.1,
+// seed 2 72.9/73.2/90.0/95.6, seed 3 89.9/90.5/90.4/95.5 %. (The integer polish of the robust
+// fit, MoveRigidBlocks, once needed by seed 1 without the rim votes, changes none of these
+// by more than 0.1 since lines are also cut where they run on through a rim.)
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
   for (const unsigned seed : {1u, 2u, 3u}) {
@@ -297,13 +297,9 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
       return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
     };
     const double both = ids_with(true, true, true);
-    EXPECT_GE(both, 0.945) << "seed " << seed;
-    if (seed == 1) {
-      EXPECT_GT(ids_with(true, false, true), ids_with(true, false, false) + 0.02);
-    } else {
-      EXPECT_LT(ids_with(true, false, true), both - 0.03) << "seed " << seed;
-      EXPECT_LT(ids_with(false, true, true), both - 0.03) << "seed " << seed;
-    }
+    EXPECT_GE(both, 0.95) << "seed " << seed;
+    EXPECT_LT(ids_with(true, false, true), both - 0.03) << "seed " << seed;
+    EXPECT_LT(ids_with(false, true, true), both - 0.03) << "seed " << seed;
   }
 }
 
