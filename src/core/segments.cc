@@ -107,9 +107,8 @@ float BrightAlbedo(const std::vector<Segment>& segments) {
 // (below valley_ratio of both sides), or steps by bridge_ratio across a bridged dropout. Cuts
 // before the smoothing, so no fit reaches across a silhouette. The windows (in peaks, about
 // columns) are w times those of a 640-pixel photo: rims and edges are w times as wide.
-std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, double max_ratio, double valley_ratio,
-                                         double bridge_ratio, int w) {
-  const float bright = BrightAlbedo(segments);
+std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float bright, double max_ratio,
+                                         double valley_ratio, double bridge_ratio, int w) {
   std::vector<Segment> out;
   out.reserve(segments.size());
   for (Segment& seg : segments) {
@@ -177,7 +176,7 @@ float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
 // segment takes the face's id and pulls the flank's lines one or two ids off. The neighbours
 // must be solid lines (min_neighbour peaks): fragments under noise come and go anywhere.
 // Windows are w times those of a 640-pixel photo.
-std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, double min_ratio, int w) {
+std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, float bright, double min_ratio, int w) {
   const int window = 4 * w, min_neighbour = 12 * w;
   const int num = static_cast<int>(segments.size());
   int width = 0;
@@ -214,7 +213,6 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, do
     }
   }
   auto solid = [&](int s) { return s >= 0 && static_cast<int>(segments[s].peaks.size()) >= min_neighbour; };
-  const float bright = BrightAlbedo(segments);
   // All cuts are found first: the neighbours' extents are read from the segments as they came.
   std::vector<std::vector<int>> cuts(num);
   for (int si = 0; si < num; ++si) {
@@ -329,8 +327,11 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
               [](const Open& a, const Open& b) { return a.last_v < b.last_v; });
     open.swap(next_open);
   }
+  // The bright level of the texture under the lines (both texture tests judge lit surfaces).
+  const bool texture_tests = options.max_albedo_ratio > 0 || options.min_junction_albedo_ratio > 0;
+  const float bright = texture_tests ? BrightAlbedo(segments) : 0.f;
   if (options.max_albedo_ratio > 0) {
-    segments = SplitAtTextureEdges(std::move(segments), options.max_albedo_ratio, options.min_valley_ratio,
+    segments = SplitAtTextureEdges(std::move(segments), bright, options.max_albedo_ratio, options.min_valley_ratio,
                                    options.max_bridged_albedo_ratio, options.texture_window_px);
   }
   auto long_enough = [&](const Segment& s) { return static_cast<int>(s.peaks.size()) >= options.min_segment_length_px; };
@@ -338,7 +339,8 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
                  segments.end());
   if (options.min_junction_albedo_ratio > 0) {
     // Among the lines that are kept: noise fragments are no rim.
-    segments = SplitAtOcclusionJunctions(std::move(segments), options.min_junction_albedo_ratio, options.texture_window_px);
+    segments = SplitAtOcclusionJunctions(std::move(segments), bright, options.min_junction_albedo_ratio,
+                                         options.texture_window_px);
   }
   std::vector<Segment> kept;
   kept.reserve(segments.size());
