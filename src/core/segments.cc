@@ -174,10 +174,10 @@ float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
 // clean head) shifts the line by two spacings exactly, so the chain runs straight on, but the
 // flank lines above and below it end there while the face's begin. Left joined, the long
 // segment takes the face's id and pulls the flank's lines one or two ids off. The neighbours
-// must be solid lines (min_neighbour peaks): fragments under noise come and go anywhere.
+// must be solid lines (8 peaks at 640 px): fragments under noise come and go anywhere.
 // Windows are w times those of a 640-pixel photo.
 std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, float bright, double min_ratio, int w) {
-  const int window = 4 * w, min_neighbour = 12 * w;
+  const int window = 4 * w, min_neighbour = 8 * w;
   const int num = static_cast<int>(segments.size());
   int width = 0;
   std::vector<int> offset(num + 1, 0);  // peak i of segment s is flat index offset[s] + i
