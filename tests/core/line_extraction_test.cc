@@ -345,7 +345,8 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
   auto pieces = [&](float left, float right, bool above, bool below, const SegmentOptions& o = SegmentOptions{}) {
     return pieces_of_line_2(GroupIntoSegments(make(left, right, above, below), o)).size();
   };
-  const auto cut = pieces_of_line_2(GroupIntoSegments(make(90.f, 120.f, true, true), SegmentOptions{}));
+  const std::vector<Segment> segs = GroupIntoSegments(make(90.f, 120.f, true, true), SegmentOptions{});
+  const auto cut = pieces_of_line_2(segs);  // pointers into segs
   ASSERT_EQ(cut.size(), 2u);
   EXPECT_NEAR(std::min(cut[0]->last_u(), cut[1]->last_u()), 101, 1);
   EXPECT_EQ(pieces(90.f, 120.f, true, false), 2u);
