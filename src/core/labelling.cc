@@ -843,7 +843,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           const Entry* above = nullptr;
           const Entry* below = nullptr;
           const auto it = FirstAtOrBelow(col, p.v);
-          auto from = col.begin(), to = col.end();  // the peaks from above down to below
+          auto from = it, to = it;  // the peaks from above (or p) down to below (or p)
           for (auto up = it; up != col.begin();) {
             --up;
             if (labelled[up->segment]) {
