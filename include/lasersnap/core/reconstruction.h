@@ -108,9 +108,10 @@ struct SegmentOptions {
   // factor already cuts it (a nearer surface's rim hides the line there). 0 = off; only with
   // max_albedo_ratio on.
   double max_bridged_albedo_ratio = 1.1;
-  // Beyond the paper: a line that runs on at the same row through a rim where the lines above
-  // and below it both end and new ones begin is cut there when the texture under it steps by
-  // this factor across (a depth step of whole line spacings, like a cheek's outer rim). 0 = off.
+  // Beyond the paper: a line that runs on at the same row through a rim where the line above
+  // or below it (or both) ends and a new one begins is cut there when the texture under it, on
+  // a lit surface, steps by this factor across (a depth step of whole line spacings, like a
+  // cheek's outer rim). 0 = off.
   double min_junction_albedo_ratio = 1.15;
   // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
   int texture_window_px = 1;
