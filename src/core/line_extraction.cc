@@ -95,6 +95,33 @@ void ForEachProminentVerticalMaximum(const cv::Mat& s, const cv::Mat& background
   }
 }
 
+// The ripple of column u of s over rows r0..r1 once a line's tail reaching in from either end
+// is allowed: a ramp falling from one end, or rising to the other, counts nothing; what counts
+// is the largest bump's prominence (its height above the higher of the lowest rows before and
+// after it, the mark of a faint line) and a valley's smaller side (a rise on both sides of the
+// lowest row).
+float RippleAboveTails(const cv::Mat& s, int u, int r0, int r1) {
+  const int n = r1 - r0 + 1;
+  if (n < 3) return 0.f;
+  std::vector<float> min_after(static_cast<size_t>(n));
+  float m = 1e9f;
+  int lowest = n - 1;
+  for (int i = n - 1; i >= 0; --i) {
+    const float x = s.at<float>(r0 + i, u);
+    if (x < m) lowest = i;
+    min_after[i] = m = std::min(m, x);
+  }
+  float min_before = 1e9f, bump = 0.f, rise_before = 0.f, rise_after = 0.f;
+  for (int i = 0; i < n; ++i) {
+    const float x = s.at<float>(r0 + i, u);
+    min_before = std::min(min_before, x);
+    bump = std::max(bump, x - std::max(min_before, min_after[i]));
+    float& rise = i <= lowest ? rise_before : rise_after;
+    rise = std::max(rise, x - m);
+  }
+  return std::max(bump, std::min(rise_before, rise_after));
+}
+
 // Beyond the paper: gaps between two peaks of a column that are laser shadows. The source is
 // off the camera's centre, so a nearer surface hides the farther one behind it from some of
 // the planes; the texture photo (other light) shows that surface lit, the laser photo shows
@@ -110,6 +137,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
   constexpr float kMinLineHalfWidth = 2.0f;  // half-maximum width at least assumed for a line
   constexpr float kMaxShadowRippleNoises = 3.0f;
   constexpr float kMaxShadowRippleOfLine = 0.2f;
+  constexpr float kMaxTailOfLine = 0.6f;  // of the dimmer line's height: a tail, not a shoulder
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
   // A rim is judged only between lit surfaces: on a dark patch the texture's noise dips too.
   constexpr float kMinRimSideOfBright = 0.3f;
@@ -146,8 +174,18 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
         // Flat to within the noise (a line too dim to detect still makes a bump), and lit.
         // Flat also against the two lines' own height above it: in a dim photo the noise
         // estimate takes in faint lines, and a gap of missed faint lines must not pass.
+        // Where the whole gap stays well below the dimmer line, a ramp is the tail of a line
+        // (long under blur, or at a steep flank whose albedo gain lifts it) and is not counted:
+        // measured over noise seeds 1-6, the realistic head's vertices > 4 mm went from
+        // 4.0-4.7 % to 1.6-4.3 %, the harsh head's from 17-19 % to 11-17 %. Above that share
+        // (0.6: 0.5 and 0.7 did worse at some seeds) the ramp rises into a missed line's
+        // shoulder, and counting it whole keeps the harsh pot's missed lines out. The price:
+        // under harsh imaging, gaps of missed faint lines whose bumps stay within the noise pass
+        // in more columns (tilted plane: 0 -> 90, plane: 0 -> 12); none forms a run the
+        // labeller trusts there (their ids stay right), but see labelling's kMinShadowColumns.
         const float line_height = std::min(col[k].intensity, col[k + 1].intensity) - lo;
-        col[k].shadow_below = hi - lo < kMaxShadowRippleNoises * noise && hi - lo < kMaxShadowRippleOfLine * line_height &&
+        const float ripple = hi - lo < kMaxTailOfLine * line_height ? RippleAboveTails(s, u, r0, r1) : hi - lo;
+        col[k].shadow_below = ripple < kMaxShadowRippleNoises * noise && ripple < kMaxShadowRippleOfLine * line_height &&
                               lit >= 0.9 * (r1 - r0 + 1);
       }
     }

@@ -118,12 +118,12 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.045, 0.90, 0.96, false}},
+      {"head/realistic", {0.4, 0.02, 0.88, 0.98, false}},
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.21, 0.66, 0.82, false}},
+      {"head/harsh", {1.0, 0.14, 0.62, 0.87, false}},
       {"pot/harsh", {1.0, 0.01, 0.50, 0.995, true}},
   };
   return bounds;
@@ -232,8 +232,17 @@ TEST(Reconstruction, LaserShadowAboveTheNoseIsFoundAndFixesTheNose) {
       for (const auto& col : peaks.columns) {
         for (const LinePeak& p : col) shadows += p.shadow_below;
       }
-      // (A stray column or two under harsh imaging; a shadow needs four to count.)
-      EXPECT_LE(shadows, 2) << scene << "/" << preset;
+      // Under harsh imaging, gaps of missed faint lines whose bumps stay within the noise
+      // pass in some columns (measured: plane 12 of 34k peaks, tilted plane 90 of 30k); the
+      // labeller trusts a shadow only along a run of columns that outvotes the spacing, and
+      // the planes' ids stay right (checked here).
+      if (preset != "harsh") {
+        EXPECT_LE(shadows, 2) << scene << "/" << preset;
+        continue;
+      }
+      EXPECT_LE(shadows, 120) << scene << "/" << preset;
+      const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+      EXPECT_GE(IdAccuracy(r, *sc, shot.rig), 0.999) << scene << "/" << preset;
     }
   }
   const auto head = sim::MakeScene("head");
@@ -278,10 +287,12 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
 // the flash at a grazing angle): lines are cut at a rim they run across (segments: the nose's
 // flanks join its lines to the face's at the same rows, two ids apart), and no vote is taken
 // across a rim between two peaks of a column (labelling: the gap hides an unknown number of
-// lines). Measured ids, neither / cuts only / rims only / both: seed 1 90.6/91.2/90.6/96.1,
-// seed 2 72.9/73.2/90.0/95.6, seed 3 89.9/90.5/90.4/95.5 %. (The integer polish of the robust
-// fit, MoveRigidBlocks, once needed by seed 1 without the rim votes, changes none of these
-// by more than 0.1 since lines are also cut where they run on through a rim.)
+// lines). Measured ids, neither / cuts only / rims only / both: seed 1 92.5/98.3/92.5/98.4,
+// seed 2 72.9/78.1/90.0/96.4, seed 3 89.9/95.3/90.8/96.9 %. (Since ramps into a shadow count
+// as a line's tail, line_extraction.cc, more of the gaps under the nose and lips are found to
+// be laser shadows, which outrank rims; the rim votes are then needed at seed 2 only, where
+// they were at every seed before: 91.2/73.2/90.5 % without them. MoveRigidBlocks, the integer
+// polish of the robust fit, changes none of these by more than 0.1.)
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
   for (const unsigned seed : {1u, 2u, 3u}) {
@@ -297,8 +308,12 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
       return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
     };
     const double both = ids_with(true, true, true);
-    EXPECT_GE(both, 0.95) << "seed " << seed;
-    EXPECT_LT(ids_with(true, false, true), both - 0.03) << "seed " << seed;
+    EXPECT_GE(both, 0.96) << "seed " << seed;
+    const double without_rims = ids_with(true, false, true);
+    EXPECT_LE(without_rims, both) << "seed " << seed;
+    if (seed == 2) {
+      EXPECT_LT(without_rims, both - 0.1) << "seed " << seed;
+    }
     EXPECT_LT(ids_with(false, true, true), both - 0.03) << "seed " << seed;
   }
 }
