@@ -177,7 +177,11 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
         // Where the whole gap stays well below the dimmer line, a ramp is the tail of a line
         // (long under blur, or at a steep flank whose albedo gain lifts it) and is not counted:
         // measured over noise seeds 1-6, the realistic head's vertices > 4 mm went from
-        // 4.0-4.7 % to 1.6-4.3 %, the harsh head's from 17-19 % to 11-17 %. Above that share
+        // 4.0-4.7 % to 1.6-4.3 %, the harsh head's from 17-19 % to 11-17 % (there the nose's
+        // top flank is found to be the shadow it is). On the realistic head the gain is not a
+        // right step: above the upper lip the gap's rim lies next to the face's line and its
+        // truth steps by two, not one; the shadow's vote of one against the spacing's three
+        // leaves the lip's lines unplaced, where they were one id off. Above that share
         // (0.6: 0.5 and 0.7 did worse at some seeds) the ramp rises into a missed line's
         // shoulder, and counting it whole keeps the harsh pot's missed lines out. The price:
         // under harsh imaging, gaps of missed faint lines whose bumps stay within the noise pass
