@@ -200,6 +200,36 @@ TEST(LineExtraction, ShadowsAreGapsWithoutLaserLightOnALitSurface) {
   }
 }
 
+// A shadow below the line at 54 (as above, texture lit, threshold 24: noise taken as 6), into
+// which that line's tail reaches (a ramp, as under strong blur or at a steep flank: 50 exp(-(v
+// - 54) / 6) grey levels, 22 where the gap's test begins) in columns 0-159; in columns 160-319
+// the gap holds a line too faint to be found (23 levels, under the threshold once smoothed)
+// instead. The ramp is no bump and keeps the shadow (counted whole, its 22 levels were more
+// than three noises); the faint line is a bump, and is no shadow.
+TEST(LineExtraction, ALinesTailInAShadowKeepsItAShadowAndAFaintLineDoesNot) {
+  cv::Mat laser = DrawLines({40, 47, 54, 80}, 0.0, 180, 12, 0.0);
+  for (int v = 54; v < 78; ++v) {
+    for (int u = 0; u < laser.cols; ++u) {
+      const double extra = u < 160 ? 50.0 * std::exp(-(v - 54) / 6.0) : 23.0 * std::exp(-0.5 * std::pow((v - 67) / 1.1, 2));
+      laser.at<cv::Vec3b>(v, u)[2] = cv::saturate_cast<uchar>(laser.at<cv::Vec3b>(v, u)[2] + extra);
+    }
+  }
+  const cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(150, 150, 150));
+  LineExtractionOptions options;
+  options.threshold = 24;
+  const LinePeaks peaks = ExtractLinePeaks(laser, options, texture);
+  int tail = 0, faint = 0;
+  for (int u = 5; u < 315; ++u) {
+    for (const LinePeak& p : peaks.columns[u]) {
+      ASSERT_GE(std::abs(p.v - 67), 5.f) << "the faint line was found at u " << u;
+      // (Columns 158-161 mix both sides in the 3-pixel Gaussian.)
+      if (p.shadow_below && (u < 158 || u > 161)) ++(u < 160 ? tail : faint);
+    }
+  }
+  EXPECT_GE(tail, 150);  // columns 5-157
+  EXPECT_EQ(faint, 0);
+}
+
 // The rim of a nearer surface between two lines of a column: lines at 40 and 50 on a lit
 // surface (140). In columns 0-159 the texture dips to 120 in rows 44-46 (the underside of a
 // nose, dark in the flash photo): a rim. In columns 160-319 it does not dip; rows 80-100
