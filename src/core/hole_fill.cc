@@ -29,7 +29,7 @@ cv::Vec3d Hermite(const cv::Vec3d& p1, const cv::Vec3d& m1, const cv::Vec3d& p2,
 }  // namespace
 
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
-                                const HoleFillOptions& options) {
+                                const HoleFillOptions& options, const std::vector<cv::Point2f>& unplaced_peaks) {
   options.Check();
   std::vector<Sample3D> filled;
   if (!options.enabled || samples.empty()) return filled;
@@ -118,8 +118,23 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       std::nth_element(spacings.begin(), spacings.begin() + spacings.size() / 2, spacings.end());
       half_spacing = 0.5f * spacings[spacings.size() / 2];
     }
+    std::vector<std::vector<float>> unplaced_rows(bucket.size());
+    for (const cv::Point2f& p : unplaced_peaks) unplaced_rows[bucket_of(p.x)].push_back(p.y);
     for (const auto& [first, last] : gaps) {
       bool free = true;
+      // A line labelling could not place, running along the bridge within a spacing of it in a
+      // third of its columns, is the gap's own line more likely than a hole: on the clean head
+      // the lips' lines were dropped, and line 44 was bridged 44 px across the face 5 px above
+      // its own unplaced course on the upper lip (1.4 mm RMS, a third of the head's squared
+      // error).
+      if (!unplaced_peaks.empty()) {
+        size_t alongside = 0;
+        for (size_t i = first; i < last; ++i) {
+          const auto& rows = unplaced_rows[bucket_of(pixels[i].x)];
+          alongside += std::any_of(rows.begin(), rows.end(), [&](float v) { return std::abs(v - pixels[i].y) < 2 * half_spacing; });
+        }
+        if (3 * alongside >= last - first) free = false;
+      }
       for (size_t i = first; i < last && free; ++i) {
         const float u = static_cast<float>(pixels[i].x), v = static_cast<float>(pixels[i].y);
         for (int bi = bucket_of(u - 0.5 * step); bi <= bucket_of(u + 0.5 * step) && free; ++bi) {

@@ -110,7 +110,18 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   ReportProgress(progress, 0.65, "remove outliers");
   timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup); });
   ReportProgress(progress, 0.75, "fill holes");
-  timer.Run("fill holes", [&] { result.filled = FillHoles(result.cleanup.kept, rig, options.holes); });
+  timer.Run("fill holes", [&] {
+    std::vector<cv::Point2f> unplaced;
+    // Lines, not fragments (five islands' length, 40 peaks at 640 px): the dropped specks of
+    // a dark patch or a dim rim must not keep its holes open (with 2 or 3 islands, the harsh
+    // tilted plane and sphere lost 0.5-1 % of coverage; the dropped lips are 42-107 peaks).
+    const size_t min_line = static_cast<size_t>(5 * options.labels.min_island_length_px);
+    for (const Segment& s : result.segments) {
+      if (s.line_id >= 0 || s.peaks.size() < min_line) continue;
+      for (const LinePeak& p : s.peaks) unplaced.emplace_back(static_cast<float>(p.u), p.v);
+    }
+    result.filled = FillHoles(result.cleanup.kept, rig, options.holes, unplaced);
+  });
   ReportProgress(progress, 0.85, "mesh");
   timer.Run("mesh", [&] {
     const std::unique_ptr<EditableDelaunay2D> dt = image_delaunay.get();

@@ -1,5 +1,6 @@
 // Hole filling (paper 4.3.1) alone: a gap in one line is bridged along the line, pieces of two
-// different lines that share an id are not, and the user can turn filling off.
+// different lines that share an id are not, nor gaps another line holds (a nearer surface's,
+// or the line itself, unplaced), and the user can turn filling off.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -81,6 +82,33 @@ TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {
   HoleFillOptions plain;
   plain.require_free_place = false;
   EXPECT_EQ(FillHoles(samples, rig, plain).size(), 60u);
+}
+
+TEST(HoleFill, LeavesAGapOpenWhereAnUnplacedLineRunsAlongIt) {
+  // Lines 4-6, 8 px apart; line 5's gap over u 200-238 holds a line labelling dropped, 5 px
+  // below the bridge's row (its own course, on a nearer surface): no hole to fill. Dropped
+  // peaks a spacing and more away (line 6's place) or in fewer than a third of the gap's
+  // columns keep the bridge.
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  for (int id = 4; id <= 6; ++id) {
+    AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
+    AddLine(samples, rig, 240, 340, 150.0 + 8 * (id - 5), id);
+  }
+  auto count_line_5 = [&](const std::vector<cv::Point2f>& unplaced) {
+    const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{}, unplaced);
+    return std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 5; });
+  };
+  EXPECT_EQ(count_line_5({}), 20);
+  std::vector<cv::Point2f> alongside, farther, short_piece;
+  for (int u = 200; u < 240; ++u) {
+    alongside.emplace_back(static_cast<float>(u), 155.f);
+    farther.emplace_back(static_cast<float>(u), 158.5f);
+    if (u < 210) short_piece.emplace_back(static_cast<float>(u), 155.f);
+  }
+  EXPECT_EQ(count_line_5(alongside), 0);
+  EXPECT_EQ(count_line_5(farther), 20);
+  EXPECT_EQ(count_line_5(short_piece), 20);
 }
 
 }  // namespace

@@ -229,9 +229,12 @@ struct HoleFillOptions {
   void Check() const;
 };
 
-// Interpolates gaps of each line in 3D (4.3.1). Returns only the new samples.
+// Interpolates gaps of each line in 3D (4.3.1). Returns only the new samples. unplaced_peaks:
+// pixels (u, v) of the peaks whose segments labelling dropped, if known: a gap along which such
+// a line runs within a spacing of the bridge is not a hole but that line, unplaced.
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
-                                const HoleFillOptions& options);
+                                const HoleFillOptions& options,
+                                const std::vector<cv::Point2f>& unplaced_peaks = {});
 
 // ---------------------------------------------------------------- mesh
 struct MeshOptions {
