@@ -25,6 +25,20 @@ void AddLine(std::vector<Sample3D>& out, const Rig& rig, int u0, int u1, double 
   }
 }
 
+// Lines 4-6, 8 px apart, each with the same 40 px gap (198 -> 240).
+std::vector<Sample3D> ThreeLinesWithAGap(const Rig& rig) {
+  std::vector<Sample3D> samples;
+  for (int id = 4; id <= 6; ++id) {
+    AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
+    AddLine(samples, rig, 240, 340, 150.0 + 8 * (id - 5), id);
+  }
+  return samples;
+}
+
+long CountOfLine(const std::vector<Sample3D>& samples, int id) {
+  return std::count_if(samples.begin(), samples.end(), [id](const Sample3D& s) { return s.line_id == id; });
+}
+
 TEST(HoleFill, BridgesAGapAlongItsLine) {
   const Rig rig = MakePrototypeRig();
   std::vector<Sample3D> samples;
@@ -64,20 +78,16 @@ TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {
   // Line 5 is hidden over u 200-238 by a nearer surface whose own lines (ids 7 and 8, shifted
   // down by the nearer depth) cross the place where line 5 would run.
   const Rig rig = MakePrototypeRig();
-  std::vector<Sample3D> samples;
-  for (int id = 4; id <= 6; ++id) {
-    AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
-    AddLine(samples, rig, 240, 340, 150.0 + 8 * (id - 5), id);
-  }
+  std::vector<Sample3D> samples = ThreeLinesWithAGap(rig);
   AddLine(samples, rig, 204, 236, 151.0, 7);
   AddLine(samples, rig, 204, 236, 159.0, 8);
   // Only the free gaps of lines 4 and 6 (whose rows the near lines leave alone) are filled.
   const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{});
-  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 5; }), 0);
+  EXPECT_EQ(CountOfLine(filled, 5), 0);
   // Line 6's bridge would run above line 8's samples but below line 7's (ids out of order at
   // 151 < 158): not free either. Line 4 (at 142) stays above both and is filled.
-  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 6; }), 0);
-  EXPECT_EQ(std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 4; }), 20);
+  EXPECT_EQ(CountOfLine(filled, 6), 0);
+  EXPECT_EQ(CountOfLine(filled, 4), 20);
   // The paper's plain interpolation fills all three.
   HoleFillOptions plain;
   plain.require_free_place = false;
@@ -90,14 +100,9 @@ TEST(HoleFill, LeavesAGapOpenWhereAnUnplacedLineRunsAlongIt) {
   // peaks a spacing and more away (line 6's place) or in fewer than a third of the gap's
   // columns keep the bridge.
   const Rig rig = MakePrototypeRig();
-  std::vector<Sample3D> samples;
-  for (int id = 4; id <= 6; ++id) {
-    AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
-    AddLine(samples, rig, 240, 340, 150.0 + 8 * (id - 5), id);
-  }
+  const std::vector<Sample3D> samples = ThreeLinesWithAGap(rig);
   auto count_line_5 = [&](const std::vector<cv::Point2f>& unplaced) {
-    const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{}, unplaced);
-    return std::count_if(filled.begin(), filled.end(), [](const Sample3D& s) { return s.line_id == 5; });
+    return CountOfLine(FillHoles(samples, rig, HoleFillOptions{}, unplaced), 5);
   };
   EXPECT_EQ(count_line_5({}), 20);
   std::vector<cv::Point2f> alongside, farther, short_piece;
