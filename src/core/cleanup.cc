@@ -22,6 +22,10 @@ void CleanupOptions::Check() const {
   if (max_passes < 0 || max_passes > 20) ThrowUsage("cleanup passes must be 0 to 20");
   if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0)) ThrowUsage("mesh limits must be positive");
   if (!(spike_threshold_mm > 0)) ThrowUsage("spike threshold must be positive");
+  if (!(occlusion_depth_step_ratio > 0) || !(edge_trim_px >= 0 && edge_trim_px <= 16) ||
+      !(occlusion_search_px >= 1 && occlusion_search_px <= 64)) {
+    ThrowUsage("occlusion edge limits: depth step positive, trim 0 to 16 px, search 1 to 64 px");
+  }
 }
 
 namespace {
@@ -43,6 +47,78 @@ std::map<int, std::vector<int>> ByLine(const std::vector<Sample3D>& samples,
     std::sort(idx.begin(), idx.end(), [&](int a, int b) { return samples[a].pixel[0] < samples[b].pixel[0]; });
   }
   return lines;
+}
+
+// Beyond the paper: mixed pixels at occlusion edges. Where a nearer surface hides the rest of
+// a line, blur and the 3-pixel kernel spread the line's light a pixel or two onto the nearer
+// surface's image. Those peaks are triangulated on the far line's plane but seen along rays
+// that meet the nearer surface: on the clean head they were all 9 vertices off by more than
+// 4 mm (9-19 mm, at the nose, cheeks and lips). A run of a line ends at an occlusion edge
+// where, within occlusion_search_px beyond its end and half a line spacing in rows, another
+// sample is nearer by more than occlusion_depth_step_ratio of the depth; the run's samples
+// within edge_trim_px of its end are then dropped. Only the far side is trimmed: the nearer
+// surface's own edge is seen whole. The search reaches 11 px at 640 px: the nearer surface's
+// lines often stop short of its contour (grazing flank, its own shadow), 4-8 px on the head's
+// nose. The trim is 2.5 px, more than the 1.5 px of blur: where a nearer and a farther line
+// meet in the image, the segments' split point can be a sample step off (the cheeks' rims).
+// On the clean head: vertices > 4 mm 9 -> 0 (1.5 px trim, 6 px search: 2), coverage -0.8 %.
+void TrimRunEndsAtOcclusionEdges(const std::vector<Sample3D>& samples, const std::map<int, std::vector<int>>& lines,
+                                 double spacing_px, const CleanupOptions& options, std::vector<bool>& alive) {
+  if (options.edge_trim_px <= 0 || samples.empty()) return;
+  // Alive samples by column, for the look beyond each run's end.
+  int max_u = 0;
+  for (const Sample3D& s : samples) max_u = std::max(max_u, static_cast<int>(std::lround(s.pixel[0])));
+  std::vector<std::vector<int>> by_column(static_cast<size_t>(max_u) + 1);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const long u = std::lround(samples[i].pixel[0]);
+    if (alive[i] && u >= 0) by_column[u].push_back(static_cast<int>(i));
+  }
+  const int reach_px = static_cast<int>(std::ceil(options.occlusion_search_px));
+  const float half_spacing_px = static_cast<float>(0.5 * spacing_px);
+  // Runs break where samples of a line are more than two sample steps apart along u.
+  std::vector<double> steps;
+  for (const auto& [id, line] : lines) {
+    for (size_t k = 0; k + 1 < line.size(); ++k) steps.push_back(samples[line[k + 1]].pixel[0] - samples[line[k]].pixel[0]);
+  }
+  const float run_gap_px = static_cast<float>(2.5 * std::max(1.0, Median(steps)));
+  std::vector<int> trim;
+  std::vector<int> idx;
+  for (const auto& [id, line] : lines) {
+    idx.clear();
+    for (int i : line) {
+      if (alive[i]) idx.push_back(i);
+    }
+    const int m = static_cast<int>(idx.size());
+    for (int k = 0; k < m; ++k) {
+      const Sample3D& end = samples[idx[k]];
+      for (const int dir : {-1, +1}) {
+        const int j = k + dir;
+        const bool is_end = j < 0 || j >= m || std::abs(samples[idx[j]].pixel[0] - end.pixel[0]) > run_gap_px;
+        if (!is_end) continue;
+        const int u_end = static_cast<int>(std::lround(end.pixel[0]));
+        const float z_end = end.point_in_cam_mm[2];
+        bool occluded = false;
+        for (int step = 1; step <= reach_px && !occluded; ++step) {
+          const int u = u_end + dir * step;
+          if (u < 0 || u > max_u) break;
+          for (const int o : by_column[u]) {
+            if (std::abs(samples[o].pixel[1] - end.pixel[1]) <= half_spacing_px &&
+                z_end - samples[o].point_in_cam_mm[2] > options.occlusion_depth_step_ratio * z_end) {
+              occluded = true;
+              break;
+            }
+          }
+        }
+        if (!occluded) continue;
+        // The run's samples within edge_trim_px of its end, walking inward.
+        for (int i = k; i >= 0 && i < m && std::abs(samples[idx[i]].pixel[0] - end.pixel[0]) <= options.edge_trim_px;
+             i -= dir) {
+          trim.push_back(idx[i]);
+        }
+      }
+    }
+  }
+  for (int i : trim) alive[i] = false;
 }
 
 }  // namespace
@@ -70,9 +146,9 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
   }
 
   // Spacing along lines and between lines, in mm, for the normalised plane.
-  double along = 1.0, across = 1.0;
+  double along = 1.0, across = 1.0, across_px = 8.0;
   {
-    std::vector<double> d_along, d_across;
+    std::vector<double> d_along, d_across, d_across_px;
     for (auto it = lines.begin(); it != lines.end(); ++it) {
       const auto& idx = it->second;
       for (size_t k = 0; k + 1 < idx.size(); ++k) {
@@ -88,6 +164,7 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
         const float ua = samples[idx[a]].pixel[0], ub = samples[jdx[b]].pixel[0];
         if (std::abs(ua - ub) < 0.5f) {
           d_across.push_back(std::abs(samples[jdx[b]].point_in_cam_mm[1] - samples[idx[a]].point_in_cam_mm[1]));
+          d_across_px.push_back(std::abs(samples[jdx[b]].pixel[1] - samples[idx[a]].pixel[1]));
           ++a;
           ++b;
         } else if (ua < ub) {
@@ -99,7 +176,10 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
     }
     if (!d_along.empty()) along = std::max(1e-3, Median(d_along));
     if (!d_across.empty()) across = std::max(1e-3, Median(d_across));
+    if (!d_across_px.empty()) across_px = std::max(1.0, Median(d_across_px));
   }
+
+  TrimRunEndsAtOcclusionEdges(samples, lines, across_px, options, alive);
 
   // Paper 4.3: Delaunay of the survivors in the normalised (X, Y) plane; edges longer than 2.5
   // spacings are hull slivers or bridges over gaps, not evidence of an outlier.

@@ -152,6 +152,8 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.labels.min_island_length_px = scale_int(o.labels.min_island_length_px);
   o.labels.min_top_line_extent_px = scale_int(o.labels.min_top_line_extent_px);
   o.holes.max_gap_px *= k;
+  o.cleanup.occlusion_search_px *= k;
+  o.cleanup.edge_trim_px *= k;
   o.holes.max_row_mismatch_px *= k;
   return o;
 }

@@ -60,6 +60,42 @@ TEST(Cleanup, RemovesWrongDepthSamplesAndKeepsTheRaster) {
   EXPECT_LT(false_alarms, (samples.size() - outliers.size()) / 200);  // < 0.5 %
 }
 
+// A far wall (450 mm, columns 100-300) whose lines a nearer box (400 mm, columns 306-540) hides
+// past column 300, the box's lines 3 rows lower. Blur leaves the far lines' last samples on the
+// box's image: the far runs' ends are trimmed by edge_trim_px, nothing else is.
+std::vector<Sample3D> WallBehindABox() {
+  std::vector<Sample3D> samples;
+  auto add = [&](int u, double v, double z, int line) {
+    const double x = (u - 320) / kFocalPx, y = (v - 240) / kFocalPx;
+    Sample3D s;
+    s.point_in_cam_mm = cv::Vec3f(static_cast<float>(x * z), static_cast<float>(y * z), static_cast<float>(z));
+    s.pixel = cv::Vec2f(static_cast<float>(u), static_cast<float>(v));
+    s.line_id = line;
+    samples.push_back(s);
+  };
+  for (int line = 0; line < 30; ++line) {
+    for (int u = 100; u <= 300; u += 2) add(u, 60 + 8.0 * line, kDepthMm, line);
+    for (int u = 306; u <= 540; u += 2) add(u, 63 + 8.0 * line, 400.0, line + 1);
+  }
+  return samples;
+}
+
+TEST(Cleanup, TrimsTheFarSideOfAnOcclusionEdgeOnly) {
+  const std::vector<Sample3D> samples = WallBehindABox();
+  CleanupOptions options;
+  options.max_passes = 0;  // the edge test alone (hull slivers would remove line ends too)
+  const CleanupResult r = RemoveOutliers(samples, options);
+  size_t far_edge = 0, other = 0;
+  for (const Sample3D& s : r.removed) {
+    (s.point_in_cam_mm[2] > 420 && s.pixel[0] >= 298 ? far_edge : other) += 1;
+  }
+  EXPECT_EQ(far_edge, 2u * 30);  // columns 298 and 300 of each far line: within 2.5 px of its end
+  EXPECT_EQ(other, 0u);          // the box's own edge, and the far wall's free end, stay whole
+
+  options.edge_trim_px = 0.0;  // the test has teeth: without the trim, nothing goes
+  EXPECT_TRUE(RemoveOutliers(samples, options).removed.empty());
+}
+
 // With passes until nothing changes, a fresh triangulation of the survivors must hold no skinny
 // triangle: if the incremental update missed a changed face, one would be left.
 TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {

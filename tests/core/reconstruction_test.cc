@@ -112,7 +112,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.3, 0.002, 0.90, 0.998, false}},
+      {"head/clean", {0.3, 0.002, 0.89, 0.998, false}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},

@@ -197,6 +197,12 @@ struct CleanupOptions {
   double skinny_min_angle_deg = 12.0;  // in the spacing-normalised plane (see cleanup.cc)
   int max_passes = 2;
   double spike_threshold_mm = 3.0;  // along-line median test before the triangle test
+  // Mixed pixels at occlusion edges (cleanup.cc): a line's run that ends within
+  // occlusion_search_px of a surface nearer by this share of the depth loses its samples
+  // within edge_trim_px of its end (both scale with the image width).
+  double occlusion_depth_step_ratio = 0.015;
+  double occlusion_search_px = 11.0;
+  double edge_trim_px = 2.5;
   // Triangles spanning a depth jump or a long gap are not meshed.
   double max_edge_mm = 12.0;
   double max_depth_jump_ratio = 0.04;  // |dZ| / Z across one edge
