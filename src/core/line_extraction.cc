@@ -460,6 +460,12 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         float delta = denom < -1e-6f ? 0.5f * (la - lc) / denom : 0.f;
         delta = std::clamp(delta, -0.5f, 0.5f);
         LinePeak found{u, static_cast<float>(v + delta), peak, width};
+        {
+          // Half-widths about the sub-pixel centre, not the peak row: a whole line centred
+          // between rows has unequal ones about the row.
+          const float l = left + delta, r = right - delta;
+          found.symmetry = std::max(0.f, std::min(l, r)) / std::max({l, r, 1e-3f});
+        }
         if (normalize) {
           // The texture's level under the line (its three rows), for the segments' and the
           // labeller's texture-edge tests.

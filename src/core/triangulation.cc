@@ -11,6 +11,7 @@ namespace lasersnap {
 void TriangulationOptions::Check() const {
   if (sample_step_px < 0 || sample_step_px > 200) ThrowUsage("--sample-step must be 1 to 200 px, or 0 for automatic");
   if (!(min_depth_mm > 0) || !(max_depth_mm > min_depth_mm)) ThrowUsage("invalid depth limits");
+  if (!(min_profile_symmetry >= 0 && min_profile_symmetry <= 1)) ThrowUsage("profile symmetry must be in [0, 1]");
 }
 
 std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
@@ -21,6 +22,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
   const int step = options.sample_step_px > 0
                        ? options.sample_step_px
                        : std::max(1, static_cast<int>(std::lround(2.0 * rig.camera.image_width / 640.0)));
+  const float min_symmetry = static_cast<float>(options.min_profile_symmetry);
   std::vector<cv::Point2d> pixels;
   std::vector<std::pair<int, int>> owner;  // segment, line id
   for (size_t si = 0; si < segments.size(); ++si) {
@@ -29,6 +31,12 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
     for (const LinePeak& p : s.peaks) {
       // Columns on a global grid, so neighbouring lines are sampled at the same u.
       if (p.u % step != 0) continue;
+      // A lopsided profile is a line cut by an occlusion edge (the lower lip's contour runs
+      // along line 51 of the head, hiding its upper half) or leaning on a neighbour: its
+      // centre is off the line's by up to half a pixel, 1.4 mm of depth there. Measured
+      // (0.4/0.5/0.6/0.7): clean head inlier RMS 0.103 -> 0.092/0.088/0.084/0.083 mm,
+      // coverage -0.1/-0.1/-0.3/-0.4 %; sphere, pot and planes lose at most 0.3 % at 0.5.
+      if (p.symmetry < min_symmetry) continue;
       pixels.emplace_back(p.u, p.v);
       owner.emplace_back(static_cast<int>(si), s.line_id);
     }

@@ -60,6 +60,53 @@ TEST(LineExtraction, SubPixelCentresOnCleanLines) {
   EXPECT_LT(std::sqrt(sum2 / count), 0.03);
 }
 
+// A nearer surface's contour running along a line: the rendered clean head's column 320,
+// rows 369-380, where the lower lip hides the upper half of line 51 (its plane meets the chin
+// at row 372.8, right at the contour) and the lip's underside is a dark rim in the texture
+// photo. The cut line's profile leans into the rim and its centre comes out 0.7 px low (1.4 mm
+// of depth); the whole lines on either side stay symmetric.
+TEST(LineExtraction, ALineCutByAnOcclusionEdgeIsLopsidedAndNotTriangulated) {
+  const int laser[] = {94, 105, 25, 21, 124, 61, 17, 37, 139, 156, 48, 16};
+  const int tex[] = {63, 55, 49, 49, 86, 104, 104, 103, 103, 102, 102, 101};
+  const int tex_above[] = {84, 78, 71};  // rows 366-368, the lip
+  // The head photo's bright level (95th percentile of the texture) is 156.
+  cv::Mat img(160, 320, CV_8UC3, cv::Scalar(10, 10, 10)), texture(160, 320, CV_8UC3, cv::Scalar(156, 156, 156));
+  for (int k = 0; k < 12; ++k) {
+    img.row(70 + k).setTo(cv::Scalar(10, 10, laser[k]));
+    texture.row(70 + k).setTo(cv::Scalar(tex[k], tex[k], tex[k]));
+  }
+  for (int k = 0; k < 3; ++k) texture.row(67 + k).setTo(cv::Scalar(tex_above[k], tex_above[k], tex_above[k]));
+  LineExtractionOptions options;
+  options.threshold = 38.7;  // estimated on the whole head photo
+  const LinePeaks peaks = ExtractLinePeaks(img, options, texture);
+  int cut_lopsided = 0;
+  for (int u = 5; u < 315; ++u) {
+    ASSERT_EQ(peaks.columns[u].size(), 3u) << "column " << u;
+    EXPECT_GT(peaks.columns[u][0].symmetry, 0.8f);
+    EXPECT_GT(peaks.columns[u][2].symmetry, 0.8f);
+    cut_lopsided += peaks.columns[u][1].symmetry < 0.5f;
+  }
+  EXPECT_EQ(cut_lopsided, 310);
+
+  std::vector<Segment> segments(3);
+  for (int u = 0; u < 320; ++u) {
+    for (int i = 0; i < 3; ++i) segments[i].peaks.push_back(peaks.columns[u][i]);
+  }
+  for (int i = 0; i < 3; ++i) segments[i].line_id = 20 + i;
+  TriangulationOptions triangulation;
+  triangulation.sample_step_px = 1;
+  Rig rig = MakePrototypeRig(320);
+  std::vector<int> per_line(3, 0);
+  for (const Sample3D& s : TriangulateSegments(segments, rig, triangulation)) ++per_line[s.line_id - 20];
+  EXPECT_EQ(per_line[0], 320);
+  EXPECT_EQ(per_line[1], 0);
+  EXPECT_EQ(per_line[2], 320);
+  triangulation.min_profile_symmetry = 0.0;  // the rule is what leaves it out
+  per_line.assign(3, 0);
+  for (const Sample3D& s : TriangulateSegments(segments, rig, triangulation)) ++per_line[s.line_id - 20];
+  EXPECT_EQ(per_line[1], 320);
+}
+
 TEST(LineExtraction, EstimatedThresholdSeparatesNoiseFromLines) {
   const cv::Mat img = DrawLines({40, 47, 54, 61, 120, 127}, 0.0, 60, 25, 3.0);
   LineExtractionOptions opt;

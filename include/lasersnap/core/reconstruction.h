@@ -61,6 +61,9 @@ struct LinePeak {
   bool rim_below = false;
   // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
   float albedo = 0.f;
+  // The shorter half-width at half maximum over the longer, about the sub-pixel centre:
+  // 1 for a whole line, low for one cut by an occlusion edge or leaning on a neighbour.
+  float symmetry = 1.f;
 };
 
 struct LinePeaks {
@@ -183,6 +186,9 @@ struct TriangulationOptions {
   // image width. The segments' centres are smoothed over +-4 px per 640 px (SegmentOptions), so
   // denser samples add vertices, not detail; halving them halves the cleanup and mesh work.
   int sample_step_px = 0;
+  // Peaks whose profile is this lopsided or worse are not triangulated (triangulation.cc);
+  // they still count for segments and labels. 0 keeps all.
+  double min_profile_symmetry = 0.5;
   double min_depth_mm = 50.0;
   double max_depth_mm = 5000.0;
   void Check() const;
