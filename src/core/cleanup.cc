@@ -65,13 +65,24 @@ std::map<int, std::vector<int>> ByLine(const std::vector<Sample3D>& samples,
 void TrimRunEndsAtOcclusionEdges(const std::vector<Sample3D>& samples, const std::map<int, std::vector<int>>& lines,
                                  double spacing_px, const CleanupOptions& options, std::vector<bool>& alive) {
   if (options.edge_trim_px <= 0 || samples.empty()) return;
-  // Alive samples by column, for the look beyond each run's end.
+  // Alive samples by column (a counting sort: column u holds order[first[u] .. first[u + 1])),
+  // for the look beyond each run's end.
   int max_u = 0;
   for (const Sample3D& s : samples) max_u = std::max(max_u, static_cast<int>(std::lround(s.pixel[0])));
-  std::vector<std::vector<int>> by_column(static_cast<size_t>(max_u) + 1);
+  std::vector<int> first(static_cast<size_t>(max_u) + 2, 0), order;
+  auto column_of = [&](size_t i) { return alive[i] ? static_cast<int>(std::lround(samples[i].pixel[0])) : -1; };
   for (size_t i = 0; i < samples.size(); ++i) {
-    const long u = std::lround(samples[i].pixel[0]);
-    if (alive[i] && u >= 0) by_column[u].push_back(static_cast<int>(i));
+    const int u = column_of(i);
+    if (u >= 0) ++first[u + 1];
+  }
+  for (size_t u = 1; u < first.size(); ++u) first[u] += first[u - 1];
+  order.resize(first.back());
+  {
+    std::vector<int> next(first.begin(), first.end() - 1);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const int u = column_of(i);
+      if (u >= 0) order[next[u]++] = static_cast<int>(i);
+    }
   }
   const int reach_px = static_cast<int>(std::ceil(options.occlusion_search_px));
   const float half_spacing_px = static_cast<float>(0.5 * spacing_px);
@@ -101,7 +112,8 @@ void TrimRunEndsAtOcclusionEdges(const std::vector<Sample3D>& samples, const std
         for (int step = 1; step <= reach_px && !occluded; ++step) {
           const int u = u_end + dir * step;
           if (u < 0 || u > max_u) break;
-          for (const int o : by_column[u]) {
+          for (int c = first[u]; c < first[u + 1]; ++c) {
+            const int o = order[c];
             if (std::abs(samples[o].pixel[1] - end.pixel[1]) <= half_spacing_px &&
                 z_end - samples[o].point_in_cam_mm[2] > options.occlusion_depth_step_ratio * z_end) {
               occluded = true;
