@@ -270,21 +270,25 @@ class MainWindowTest : public QObject {
     QVERIFY(ImageDifference(viewport->GrabFrame(), with_silhouette) > 0.001);
     window_->render_mode_action(RenderMode::kTextured)->trigger();
 
-    // Picking: aim at accurately reconstructed vertices (projected into the view); the pick
-    // must land on the surface there and agree with the analytic head.
+    // Picking: aim at the centres of faces whose vertices are accurately reconstructed
+    // (projected into the view; a vertex itself may lie on the mesh's border, where the pixel
+    // it rounds to can miss the surface); the pick must land on the surface there and agree
+    // with the analytic head.
     QVTKOpenGLNativeWidget* vtk = viewport->vtk_widget();
     const QPoint centre(vtk->width() / 2, vtk->height() / 2);
     const Mesh& mesh = window_->result()->mesh;
     std::vector<double> pick_to_vertex, pick_to_truth;
     cv::Vec3f last_pick;
     QPoint last_pos;
-    for (size_t i = 0; i < mesh.NumVertices() && pick_to_vertex.size() < 25; i += 397) {
-      const cv::Vec3f& v = mesh.vertices_mm[i];
-      if (sim::EvaluatePointsAgainstScene({v}, *scene_, 4.0, false).rms_mm > 1.0) continue;
+    for (size_t i = 0; i < mesh.NumFaces() && pick_to_vertex.size() < 25; i += 397) {
+      const cv::Vec3i& f = mesh.faces[i];
+      const std::vector<cv::Vec3f> corners = {mesh.vertices_mm[f[0]], mesh.vertices_mm[f[1]], mesh.vertices_mm[f[2]]};
+      if (sim::EvaluatePointsAgainstScene(corners, *scene_, 4.0, false).max_mm > 1.0) continue;
+      const cv::Vec3f v = (corners[0] + corners[1] + corners[2]) / 3.0f;
       const QPointF at = viewport->WorldToWidget(cv::Vec3d(v[0], v[1], v[2]));
       const QPoint pos = at.toPoint();
       const auto picked = viewport->PickAt(pos);
-      QVERIFY2(picked.has_value(), "nothing picked over a vertex of the mesh");
+      QVERIFY2(picked.has_value(), "nothing picked over a face of the mesh");
       const cv::Vec3f p((*picked)[0], (*picked)[1], (*picked)[2]);
       pick_to_vertex.push_back(cv::norm(p - v));
       pick_to_truth.push_back(sim::EvaluatePointsAgainstScene({p}, *scene_, 4.0, false).rms_mm);
@@ -296,7 +300,7 @@ class MainWindowTest : public QObject {
     std::sort(pick_to_truth.begin(), pick_to_truth.end());
     const double median_vertex = pick_to_vertex[pick_to_vertex.size() / 2];
     const double median_truth = pick_to_truth[pick_to_truth.size() / 2];
-    qInfo("%zu picks over vertices: median %.2f mm from the vertex aimed at (max %.2f), median %.2f mm "
+    qInfo("%zu picks over faces: median %.2f mm from the face centre aimed at (max %.2f), median %.2f mm "
           "from the true surface", pick_to_vertex.size(), median_vertex, pick_to_vertex.back(), median_truth);
     QVERIFY(median_vertex < 2.0);
     QVERIFY(median_truth < 1.5);
