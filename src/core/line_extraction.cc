@@ -48,10 +48,20 @@ int NumRowBands(int rows) { return std::max(1, std::min(8, rows / 64)); }
 constexpr int kBackgroundHalfWindow = 4;
 
 // The minimum of s over rows v +- half_window in every column: a vertical erosion, one SIMD pass
-// instead of a column walk per candidate peak.
+// instead of a column walk per candidate peak. In bands of rows on all cores: the erosion of a
+// band reads the rows around it from the whole image (no BORDER_ISOLATED), so the result is
+// that of one pass (it was a serial 1.2 ms at 1280x960).
 cv::Mat VerticalMinimum(const cv::Mat& s, int half_window) {
-  cv::Mat bg;
-  cv::erode(s, bg, cv::Mat::ones(2 * half_window + 1, 1, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::Mat bg(s.size(), s.type());
+  const cv::Mat kernel = cv::Mat::ones(2 * half_window + 1, 1, CV_8U);
+  const int num_bands = NumRowBands(s.rows);
+  cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const int r0 = band * s.rows / num_bands, r1 = (band + 1) * s.rows / num_bands;
+      cv::Mat out = bg.rowRange(r0, r1);
+      cv::erode(s.rowRange(r0, r1), out, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+    }
+  });
   return bg;
 }
 
