@@ -139,6 +139,9 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
 
 ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width) {
   ReconstructionOptions o = options;
+  // Already scaled: Reconstruct must not scale them again (at 1600 px twice over, the
+  // occlusion search left its valid range and every reconstruction threw).
+  o.scale_pixel_settings_to_image = false;
   const double k = std::max(1.0, image_width / 640.0);
   if (k == 1.0) return o;
   auto scale_int = [k](int px) { return static_cast<int>(std::lround(px * k)); };

@@ -413,6 +413,11 @@ Metrics MeasureAtWidth(const std::string& scene_name, const std::string& preset,
   imaging.supersample = 2;
   const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  // Options scaled by the caller are used as they are, not scaled a second time.
+  const ReconstructionResult pre_scaled =
+      Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ScaledToImage(ReconstructionOptions{}, width));
+  EXPECT_EQ(pre_scaled.mesh.NumVertices(), r.mesh.NumVertices());
+  EXPECT_EQ(pre_scaled.mesh.faces.size(), r.mesh.faces.size());
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   Metrics m;
   m.rms_mm = stats.rms_inliers_mm;

@@ -298,7 +298,8 @@ struct ReconstructionResult {
   int num_lines_found = 0;
 };
 
-// The options with every pixel-valued setting multiplied by image_width / 640 (at least 1).
+// The options with every pixel-valued setting multiplied by image_width / 640 (at least 1), and
+// scale_pixel_settings_to_image cleared: they are for that width as they stand.
 ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width);
 
 // Runs all stages. laser_bgr and texture_bgr must already be rotated and rig-sized
