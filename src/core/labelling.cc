@@ -16,7 +16,8 @@
 //     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
 //     (a wrong vote across a nose or chin is outvoted by the columns where the same two lines
 //     meet on smooth skin). Blocks of segments held by agreeing votes are then shifted by
-//     whole ids where that lowers the fit's integer cost (MoveRigidBlocks).
+//     whole ids where that lowers the fit's integer cost (MoveRigidBlocks). Patches of lines
+//     whose border votes disagree about their offset (the lips) are dropped (AmbiguousBlocks).
 //  3. Segments unconnected to the skeleton (islands) are placed by interpolating the ids of the
 //     labelled lines above and below them in every column they span, and kept only when the
 //     columns agree (dropped, not guessed).
@@ -54,6 +55,9 @@ void LabelOptions::Check() const {
   if (!(min_block_attachment >= 0.0 && min_block_attachment < 1e6)) {
     ThrowUsage("min block attachment must be 0 (off) or positive");
   }
+  if (!(min_patch_border_agreement >= 0.0 && min_patch_border_agreement <= 1.0)) {
+    ThrowUsage("min patch border agreement must be in [0, 1]");
+  }
   if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
     ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
@@ -87,6 +91,7 @@ struct Neighbour {
   int other;
   int step;       // L_other - L_self
   float weight;
+  bool shadow = false;  // the vote comes from a trusted laser shadow (a depth edge)
 };
 
 // Photos w times 640 px wide have w times the peaks per line: counts tuned at 640 px scale by w.
@@ -409,6 +414,96 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
   return weak;
 }
 
+// Step 5's choice of the top-most line: the lowest label with real extent (a few short specks
+// of noise above the raster must not shift every id by one), one of whose segments spans half
+// the minimum extent at least. INT32_MAX when none qualifies.
+int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& label, const std::vector<char>& labelled,
+                int min_extent) {
+  std::map<int, int> extent;   // label -> number of peaks
+  std::map<int, int> longest;  // label -> peaks of its longest segment
+  for (size_t s = 0; s < segments.size(); ++s) {
+    if (!labelled[s]) continue;
+    const int n = static_cast<int>(segments[s].peaks.size());
+    extent[label[s]] += n;
+    longest[label[s]] = std::max(longest[label[s]], n);
+  }
+  if (extent.empty()) return INT32_MAX;
+  std::vector<int> extents;
+  for (const auto& [l, n] : extent) extents.push_back(n);
+  std::nth_element(extents.begin(), extents.begin() + extents.size() / 2, extents.end());
+  const int needed = std::max(min_extent, extents[extents.size() / 2] / 4);
+  for (const auto& [l, n] : extent) {
+    if (n >= needed && 2 * longest[l] >= min_extent) return l;
+  }
+  return INT32_MAX;
+}
+
+// 2c. Ambiguous blocks (beyond the paper). A patch of surface whose lines overlap each other
+// over many columns (votes of weight >= kPatchWeight per 640 px, shadows left out: a shadow is
+// a depth edge between two surfaces) holds its relative ids firmly; its offset against the
+// rest comes from the votes that leave it, across its borders. Where those disagree among
+// themselves, the offset is a guess: at a protrusion the gap to the surface around counts its
+// parallax as lines (the upper lip's top: two steps for one), or hides lines under its rim.
+// Measured over noise seeds 1-6: on the realistic head the lips' patch (about 420 peaks) had
+// 25-79 % of its border votes' weight agreeing with the ids it was given (one or two ids off at
+// five seeds), the nose's and the head's other patches of 60 peaks or more 86 % or more. On
+// the other scenes only the harsh pot has patches below 90 %; at seed 4 one of 257 peaks, at
+// 69 %, is dropped though right (coverage 51.5 -> 47.6 %). Patches below min_agreement are
+// returned, to be dropped, not guessed; so are none that hold the top-most lines.
+constexpr float kPatchWeight = 10.0f;
+constexpr int kMinPatchPeaksAt640 = 60;
+std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                  const std::vector<int>& label, const std::vector<Segment>& segments,
+                                  const std::vector<char>& labelled, int anchor_segment, double min_agreement,
+                                  int min_top_extent, int w) {
+  const int n = static_cast<int>(graph.size());
+  std::vector<char> ambiguous(n, 0);
+  if (min_agreement <= 0) return ambiguous;
+  std::vector<int> block(n);
+  std::iota(block.begin(), block.end(), 0);
+  auto find = [&](int x) {
+    while (block[x] != x) x = block[x] = block[block[x]];
+    return x;
+  };
+  for (int a = 0; a < n; ++a) {
+    for (const Neighbour& nb : graph[a]) {
+      if (nb.other > a && !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other)) {
+        block[find(a)] = find(nb.other);
+      }
+    }
+  }
+  for (int a = 0; a < n; ++a) block[a] = find(a);
+  std::vector<double> border(n, 0.0), agreeing(n, 0.0);
+  std::vector<int> peaks(n, 0);
+  for (int a = 0; a < n; ++a) {
+    if (label[a] == INT32_MIN) continue;
+    const int ra = block[a];
+    peaks[ra] += static_cast<int>(segments[a].peaks.size());
+    for (const Neighbour& nb : graph[a]) {
+      if (block[nb.other] == ra || !Comparable(label, component, a, nb.other)) continue;
+      border[ra] += nb.weight;
+      if (Satisfied(label, component, a, nb)) agreeing[ra] += nb.weight;
+    }
+  }
+  // Patches on the top-most lines stay: without their peaks step 5 could take the next line
+  // for line 0 and shift every id.
+  constexpr int kTopLines = 3;
+  const int top = TopMostLine(segments, label, labelled, min_top_extent);
+  std::vector<char> holds_top(n, 0);
+  for (int a = 0; a < n; ++a) {
+    if (labelled[a] && label[a] < top + kTopLines) holds_top[block[a]] = 1;
+  }
+  const int anchor = block[anchor_segment];
+  for (int a = 0; a < n; ++a) {
+    const int ra = block[a];
+    if (ra != anchor && !holds_top[ra] && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
+        peaks[ra] >= kMinPatchPeaksAt640 * w && border[ra] > 0 && agreeing[ra] < min_agreement * border[ra]) {
+      ambiguous[a] = 1;
+    }
+  }
+  return ambiguous;
+}
+
 // 7. Dark patches (beyond the paper). Dividing the laser photo by the albedo (line extraction)
 // lifts the noise on a dark patch as much as the line; under a dim laser, noise and JPEG
 // quantisation there make peaks that run smoothly for tens of columns but sit between two
@@ -636,8 +731,9 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     const float weight = 2.0f * ev.votes[best] - total;  // best minus all the others
     if (weight <= 0.f) continue;
     const int n = best - kMaxStep;
-    graph[a].push_back({b, n, weight});
-    graph[b].push_back({a, -n, weight});
+    const bool shadow = ev.shadow_columns >= kMinShadowColumns;
+    graph[a].push_back({b, n, weight, shadow});
+    graph[b].push_back({a, -n, weight, shadow});
   }
 
   // 2. Maximum spanning forest, the first tree grown from the reference column's longest segment.
@@ -785,6 +881,14 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int s = 0; s < num_segments; ++s) {
     if (weak[s]) labelled[s] = 0;
   }
+  const std::vector<char> ambiguous = AmbiguousBlocks(graph, component, label, segments, labelled, roots.front(),
+                                                      options.min_patch_border_agreement,
+                                                      options.min_top_line_extent_px, WidthScale(rig));
+  for (int s = 0; s < num_segments; ++s) {
+    if (!ambiguous[s]) continue;
+    labelled[s] = 0;
+    result.ambiguous_patch_segments.push_back(s);
+  }
 
   // 4. Lines never cross: drop segments that break the downward order, worst first.
   std::vector<int> violations(num_segments);
@@ -828,7 +932,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     std::map<int, std::vector<int>> pending;
     for (int s = 0; s < num_segments; ++s) {
       // Segments the order check dropped from the skeleton are placed one by one.
-      if (!labelled[s] && !weak[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
+      if (!labelled[s] && !weak[s] && !ambiguous[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
     }
     bool placed_any = false;
     for (auto& [comp, members] : pending) {
@@ -900,33 +1004,12 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     enforce_order();
   }
 
-  // 5. Top-most labelled line is line 0. A line is only taken as the top one when it has real
-  // extent: a few short specks of noise above the raster must not shift every id by one. And
-  // one of its segments must span half the minimum extent at least: specks about one spacing
-  // above line 0 (on the pot under harsh imaging, seed 5: three of 9-11 px in the unlit gap
-  // above line 0, which the spacing votes and the depth check both put one line higher) can
-  // add up to the extent, but each is short.
-  std::map<int, int> extent;   // label -> number of peaks
-  std::map<int, int> longest;  // label -> peaks of its longest segment
-  for (int s = 0; s < num_segments; ++s) {
-    if (!labelled[s]) continue;
-    const int n = static_cast<int>(segments[s].peaks.size());
-    extent[label[s]] += n;
-    longest[label[s]] = std::max(longest[label[s]], n);
-  }
-  std::vector<int> extents;
-  for (const auto& [l, n] : extent) extents.push_back(n);
-  int top = INT32_MAX;
-  if (!extents.empty()) {
-    std::nth_element(extents.begin(), extents.begin() + extents.size() / 2, extents.end());
-    const int needed = std::max(options.min_top_line_extent_px, extents[extents.size() / 2] / 4);
-    for (const auto& [l, n] : extent) {
-      if (n >= needed && 2 * longest[l] >= options.min_top_line_extent_px) {
-        top = l;
-        break;
-      }
-    }
-  }
+  // 5. Top-most labelled line is line 0 (TopMostLine). A line is only taken as the top one when
+  // it has real extent, and one of its segments must span half the minimum extent at least:
+  // specks about one spacing above line 0 (on the pot under harsh imaging, seed 5: three of
+  // 9-11 px in the unlit gap above line 0, which the spacing votes and the depth check both put
+  // one line higher) can add up to the extent, but each is short.
+  const int top = TopMostLine(segments, label, labelled, options.min_top_line_extent_px);
   if (top == INT32_MAX) {
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");

@@ -116,8 +116,14 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
     // a dark patch or a dim rim must not keep its holes open (with 2 or 3 islands, the harsh
     // tilted plane and sphere lost 0.5-1 % of coverage; the dropped lips are 42-107 peaks).
     const size_t min_line = static_cast<size_t>(5 * options.labels.min_island_length_px);
-    for (const Segment& s : result.segments) {
-      if (s.line_id >= 0 || s.peaks.size() < min_line) continue;
+    std::vector<char> in_patch(result.segments.size(), 0);
+    for (const int s : result.labelling.ambiguous_patch_segments) {
+      if (s < static_cast<int>(in_patch.size())) in_patch[s] = 1;
+    }
+    // The lines of a dropped patch are lines, however short (the lower lip's bottom one).
+    for (size_t i = 0; i < result.segments.size(); ++i) {
+      const Segment& s = result.segments[i];
+      if (s.line_id >= 0 || (s.peaks.size() < min_line && !in_patch[i])) continue;
       for (const LinePeak& p : s.peaks) unplaced.emplace_back(static_cast<float>(p.u), p.v);
     }
     result.filled = FillHoles(result.cleanup.kept, rig, options.holes, unplaced);

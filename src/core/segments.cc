@@ -231,7 +231,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         auto switches = [&](int old_one, int new_one) {
           if (old_one == new_one || !solid(old_one) || !solid(new_one)) return false;
           const int u_end = segments[old_one].last_u(), u_start = segments[new_one].first_u();
-          return u_end < p[i + window - 1].u && u_start > p[i - window].u && u_start >= u_end - 1 && u_start <= u_end + 3;
+          return u_end < p[i + window - 1].u && u_start > p[i - window].u && u_start >= u_end - 1 && u_start <= u_end + 5 * w;
         };
         const bool above_switches = switches(a1, a2), below_switches = switches(b1, b2);
         if (!above_switches && !below_switches) continue;

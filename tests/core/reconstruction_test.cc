@@ -96,8 +96,8 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
-// issue note: on the head, lips and cheek flanks sit one or two lines off (at their
-// silhouettes the far surface's line meets the near one's at the same row), and under harsh
+// issue note: on the head, the lips are dropped where their offset is ambiguous (coverage),
+// at other noise seeds fragments at a cheek's outer rim sit two lines off, and under harsh
 // imaging the whole nose does; on sphere and pot, coverage stops short of the grazing rims,
 // where the lines squeeze closer than the 3-pixel Gaussian resolves.
 struct Bounds {
@@ -118,7 +118,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.015, 0.87, 0.985, false}},
+      {"head/realistic", {0.4, 0.002, 0.86, 0.995, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
@@ -282,39 +282,66 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
   EXPECT_GE(right, 0.93) << count << " samples";
 }
 
-// The head's nearer surfaces (nose, lips, cheek flanks) under realistic imaging, over three
-// noise seeds. Two cues from the texture photo, where those surfaces' rims are dark (lit by
-// the flash at a grazing angle): lines are cut at a rim they run across (segments: the nose's
-// flanks join its lines to the face's at the same rows, two ids apart), and no vote is taken
-// across a rim between two peaks of a column (labelling: the gap hides an unknown number of
-// lines). Measured ids, neither / cuts only / rims only / both: seed 1 92.5/98.3/92.5/98.4,
-// seed 2 72.9/78.1/90.0/96.4, seed 3 89.9/95.3/90.8/96.9 %. (Since ramps into a shadow count
-// as a line's tail, line_extraction.cc, more of the gaps under the nose and lips are found to
-// be laser shadows, which outrank rims; the rim votes are then needed at seed 2 only, where
-// they were at every seed before: 91.2/73.2/90.5 % without them. MoveRigidBlocks, the integer
-// polish of the robust fit, changes none of these by more than 0.1.)
+// The head's nearer surfaces (nose, lips, cheek flanks), over three noise seeds. Two cues from
+// the texture photo, where those surfaces' rims are dark (lit by the flash at a grazing angle):
+// lines are cut at a rim they run across (segments: the nose's flanks join its lines to the
+// face's at the same rows, two ids apart), and no vote is taken across a rim between two peaks
+// of a column (labelling: the gap hides an unknown number of lines). Measured ids under
+// realistic imaging, both / without the rim votes / without the cuts: seed 1 99.87/99.84/93.74,
+// seed 2 99.46/99.43/98.62, seed 3 99.58/99.30/94.13 %. (Before the lips' ambiguous patch was
+// dropped, labelling.cc AmbiguousBlocks, the rim votes were worth 6 points at seed 2; now they
+// matter under harsh imaging: at seed 2, 92.8 % with them, 86.5 % without.)
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
+  auto ids_with = [&](const std::string& preset, unsigned seed, bool cuts, bool rims) {
+    sim::ImagingOptions imaging = sim::ImagingPreset(preset);
+    imaging.supersample = 3;
+    imaging.seed = seed;
+    const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+    ReconstructionOptions o;
+    if (!cuts) o.segments.min_valley_ratio = 0;
+    if (!rims) o.extraction.rim_valley_ratio = 0;
+    return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
+  };
   for (const unsigned seed : {1u, 2u, 3u}) {
+    const double both = ids_with("realistic", seed, true, true);
+    EXPECT_GE(both, 0.99) << "seed " << seed;
+    EXPECT_LE(ids_with("realistic", seed, true, false), both) << "seed " << seed;
+    EXPECT_LT(ids_with("realistic", seed, false, true), both - 0.005) << "seed " << seed;
+  }
+  EXPECT_LT(ids_with("harsh", 2, true, false), ids_with("harsh", 2, true, true) - 0.03);
+}
+
+// Labelling step 2c: the lips protrude about 11 mm, more than a line's depth step (8.6 mm),
+// and the votes across their border disagree (the gap above the upper lip counts its parallax
+// as lines, the one under the lower lip hides lines). Left in, the lips came out one or two
+// ids off at five of six noise seeds; dropped, they leave a hole (about 1 % of the head's
+// area), which hole filling must not bridge with the chin's lines behind them.
+TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
+  const auto head = sim::MakeScene("head");
+  for (const unsigned seed : {2u, 3u}) {
     sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
     imaging.supersample = 3;
     imaging.seed = seed;
     const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
-    auto ids_with = [&](bool cuts, bool rims, bool moves) {
-      ReconstructionOptions o;
-      if (!cuts) o.segments.min_valley_ratio = 0;
-      if (!rims) o.extraction.rim_valley_ratio = 0;
-      o.labels.move_rigid_blocks = moves;
-      return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
-    };
-    const double both = ids_with(true, true, true);
-    EXPECT_GE(both, 0.96) << "seed " << seed;
-    const double without_rims = ids_with(true, false, true);
-    EXPECT_LE(without_rims, both) << "seed " << seed;
-    if (seed == 2) {
-      EXPECT_LT(without_rims, both - 0.1) << "seed " << seed;
+    ReconstructionOptions off;
+    off.labels.min_patch_border_agreement = 0;
+    const ReconstructionResult kept = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
+    const ReconstructionResult dropped = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const double over_kept = sim::EvaluatePointsAgainstScene(kept.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+    const double over_dropped =
+        sim::EvaluatePointsAgainstScene(dropped.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+    std::printf("seed %u: > 4 mm %.3f %% with the lips, %.3f %% without\n", seed, 100 * over_kept, 100 * over_dropped);
+    EXPECT_TRUE(kept.labelling.ambiguous_patch_segments.empty());
+    EXPECT_GT(over_kept, 0.02) << "seed " << seed;     // measured 3.3 and 3.1 %
+    EXPECT_LT(over_dropped, 0.008) << "seed " << seed;  // measured 0.52 and 0.59 %
+    // What was dropped is the lips (the head's mouth, 255-385 x 330-380 px in this rig).
+    ASSERT_FALSE(dropped.labelling.ambiguous_patch_segments.empty());
+    for (const int i : dropped.labelling.ambiguous_patch_segments) {
+      for (const LinePeak& p : dropped.segments[i].peaks) {
+        EXPECT_TRUE(p.u >= 255 && p.u <= 385 && p.v >= 330 && p.v <= 380) << p.u << " " << p.v;
+      }
     }
-    EXPECT_LT(ids_with(false, true, true), both - 0.03) << "seed " << seed;
   }
 }
 

@@ -151,6 +151,10 @@ struct LabelOptions {
   // the depth check, whose agreeing votes to the rest weigh less than this (about one per
   // column), is dropped (labelling.cc, WeaklyAttachedBlocks). 0 = off.
   double min_block_attachment = 3.0;
+  // Beyond the paper: a patch of lines held together by long overlaps whose votes across its
+  // border agree with its ids by less than this share of their weight is dropped
+  // (labelling.cc, AmbiguousBlocks). 0 = off.
+  double min_patch_border_agreement = 0.8;
   // Beyond the paper: segments on a texture more than this factor darker than the lines above
   // and below them must sit a whole number of lines from those lines, else they are dropped
   // (noise lifted by the albedo normalisation; labelling.cc, step 7). 0 = off.
@@ -165,6 +169,9 @@ struct Labelling {
   std::vector<int> segment_line_id;
   int num_labelled_segments = 0;
   int num_dropped_segments = 0;
+  // Segments dropped with a patch of lines whose offset was ambiguous (LabelOptions::
+  // min_patch_border_agreement): real lines of a surface, whose place hole filling must not take.
+  std::vector<int> ambiguous_patch_segments;
 };
 
 // The skeleton algorithm of 4.2 plus global consistency (lines never cross, order along each
