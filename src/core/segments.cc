@@ -13,7 +13,7 @@ void SegmentOptions::Check() const {
       smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
       !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
       !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
-      !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || texture_window_px < 1 ||
+      !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || !(min_kink_bend >= 0) || texture_window_px < 1 ||
       texture_window_px > 16) {
     ThrowUsage("segment options must be positive");
   }
@@ -266,6 +266,69 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   return out;
 }
 
+// Least-squares image slope (px per column) of peaks [a, b).
+float Slope(const std::vector<LinePeak>& p, int a, int b) {
+  double su = 0, sv = 0, suu = 0, suv = 0;
+  const int m = b - a;
+  for (int i = a; i < b; ++i) {
+    su += p[i].u, sv += p[i].v, suu += double(p[i].u) * p[i].u, suv += double(p[i].u) * p[i].v;
+  }
+  const double d = m * suu - su * su;
+  return d > 0 ? static_cast<float>((m * suv - su * sv) / d) : 0.f;
+}
+
+// Cuts a chain where its course bends (the slopes over 5w peaks before and after differ by
+// min_bend or more) and the texture under it, on a lit surface, steps by min_ratio across.
+// At a cheek's outer rim the face's line behind it emerges at the row where the cheek's line,
+// two ids lower, ends; the chain runs on, bending (realistic head, seed 6: slope 0.35 px per
+// column on the face, 0.05 on the cheek; texture 93 -> 121), and SplitAtOcclusionJunctions
+// misses it when the lines around end or begin too far off. A smooth surface's line bends
+// gradually, and a crease (where two surfaces meet without occlusion) cut by mistake costs
+// nothing but a segment: both pieces keep the same id. Measured over noise seeds 1-3 on all
+// scenes: 0-8 cuts per photo, none on the plane or sphere under clean or realistic imaging.
+// Before the smoothing (like the other cuts), on the raw sub-pixel centres.
+std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend, int w) {
+  std::vector<Segment> out;
+  out.reserve(segments.size());
+  const int k = 5 * w;
+  for (Segment& seg : segments) {
+    const auto& p = seg.peaks;
+    const int n = static_cast<int>(p.size());
+    std::vector<int> cuts;
+    auto bend = [&](int i) { return std::abs(Slope(p, i - k, i) - Slope(p, i, i + k)); };
+    for (int i = k; i + k <= n; ++i) {
+      if (bend(i) < min_bend) continue;
+      // The sharpest bend of this run.
+      int best = i;
+      float best_bend = bend(i);
+      for (int j = i + 1; j < i + k && j + k <= n; ++j) {
+        const float b = bend(j);
+        if (b > best_bend) best_bend = b, best = j;
+      }
+      const float before = MeanAlbedo(p, best - k, best - 1), after = MeanAlbedo(p, best, best + k - 1);
+      const float lo = std::min(before, after), hi = std::max(before, after);
+      // (No texture photo, no levels: no cut.)
+      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && hi >= min_ratio * lo) {
+        cuts.push_back(best);
+        i = best + k;
+      } else {
+        i = best;
+      }
+    }
+    if (cuts.empty()) {
+      out.push_back(std::move(seg));
+      continue;
+    }
+    int start = 0;
+    cuts.push_back(n);
+    for (int c : cuts) {
+      out.push_back(Segment{{p.begin() + start, p.begin() + c}, -1});
+      start = c;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options) {
@@ -341,6 +404,10 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     // Among the lines that are kept: noise fragments are no rim.
     segments = SplitAtOcclusionJunctions(std::move(segments), bright, options.min_junction_albedo_ratio,
                                          options.texture_window_px);
+  }
+  if (options.min_kink_bend > 0 && options.min_junction_albedo_ratio > 0) {
+    segments = SplitAtKinks(std::move(segments), bright, options.min_junction_albedo_ratio, options.min_kink_bend,
+                            options.texture_window_px);
   }
   std::vector<Segment> kept;
   kept.reserve(segments.size());

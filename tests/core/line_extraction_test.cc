@@ -436,6 +436,62 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
   EXPECT_EQ(pieces(90.f, 120.f, true, true, off), 1u);
 }
 
+// A far surface's line emerging from behind a cheek's outer rim meets the cheek's line at the
+// same row and runs on, bending (measured on the realistic head, seed 6: slope 0.35 px per
+// column on the face, 0.05 on the cheek, texture 93 -> 121 across). Cut there; not where the
+// texture is the same on both sides, nor along a smooth curve, nor without a texture photo.
+TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
+  auto make = [](float albedo_left, float albedo_right, bool sharp) {
+    LinePeaks peaks;
+    peaks.image_size = cv::Size(200, 140);
+    peaks.columns.assign(200, {});
+    for (int u = 40; u < 160; ++u) {
+      LinePeak p;
+      p.u = u;
+      // Sharp: slopes 0.35 and 0.05 meeting at u = 100. Smooth: the same change of slope
+      // spread over 60 columns (a parabola).
+      const float x = static_cast<float>(u - 100);
+      p.v = sharp ? 56.f + (x < 0 ? 0.35f * x : 0.05f * x) : 56.f + 0.2f * x - 0.0025f * x * x;
+      p.intensity = 150.f;
+      p.width_px = 2.5f;
+      p.albedo = u < 100 ? albedo_left : albedo_right;
+      peaks.columns[u].push_back(p);
+    }
+    for (int u = 0; u < 200; ++u) {  // lit lines elsewhere set the bright level
+      for (int k = 0; k < 5; ++k) {
+        LinePeak p;
+        p.u = u;
+        p.v = 100.f + 6.f * k;
+        p.intensity = 150.f;
+        p.width_px = 2.5f;
+        p.albedo = 125.f;
+        peaks.columns[u].push_back(p);
+      }
+    }
+    return peaks;
+  };
+  auto pieces = [](const LinePeaks& peaks, const SegmentOptions& o = SegmentOptions{}) {
+    const std::vector<Segment> segs = GroupIntoSegments(peaks, o);
+    int n = 0, first_end = -1;
+    for (const Segment& s : segs) {
+      if (s.peaks[0].v < 80.f) {
+        ++n;
+        if (first_end < 0 || s.last_u() < first_end) first_end = s.last_u();
+      }
+    }
+    return std::make_pair(n, first_end);
+  };
+  const auto cut = pieces(make(93.f, 121.f, true));
+  EXPECT_EQ(cut.first, 2);
+  EXPECT_NEAR(cut.second, 99, 2);
+  EXPECT_EQ(pieces(make(121.f, 121.f, true)).first, 1);
+  EXPECT_EQ(pieces(make(93.f, 121.f, false)).first, 1);
+  EXPECT_EQ(pieces(make(0.f, 0.f, true)).first, 1);  // no texture photo
+  SegmentOptions off;
+  off.min_kink_bend = 0;
+  EXPECT_EQ(pieces(make(93.f, 121.f, true), off).first, 1);
+}
+
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic
 // fit over +-h peaks for every peak, also across bridged column gaps and at 1600-px columns.
 TEST(Segments, SmoothingIsTheLocalQuadraticFit) {

@@ -345,6 +345,26 @@ TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
   }
 }
 
+// Segments: the face's lines behind the left cheek's outer rim join the cheek's lines (two ids
+// lower) at the same rows; at noise seed 6 one such chain carried the strip of face behind the
+// rim two ids off. Cut where it bends (SplitAtKinks): ids 99.07 -> 99.54 %, > 4 mm 0.98 ->
+// 0.56 %.
+TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
+  const auto head = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 3;
+  imaging.seed = 6;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  ReconstructionOptions off;
+  off.segments.min_kink_bend = 0;
+  const double ids_off = IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off), *head, shot.rig);
+  const double ids_on =
+      IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{}), *head, shot.rig);
+  std::printf("ids %.3f %% without the cuts, %.3f %% with\n", 100 * ids_off, 100 * ids_on);
+  EXPECT_GT(ids_on, ids_off + 0.003);
+  EXPECT_GE(ids_on, 0.995);
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges (measured: 90.7 % covered open, 95.6 % filled).

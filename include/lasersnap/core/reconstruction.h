@@ -116,6 +116,11 @@ struct SegmentOptions {
   // a lit surface, steps by this factor across (a depth step of whole line spacings, like a
   // cheek's outer rim). 0 = off.
   double min_junction_albedo_ratio = 1.15;
+  // Beyond the paper: a line whose course bends by at least this much (image slope, px per
+  // column, over 5 columns either side at 640 px) where the texture under it steps by
+  // min_junction_albedo_ratio is cut there: a far surface's line emerging from behind a rim,
+  // met at the same row by the near one's (segments.cc, SplitAtKinks). 0 = off.
+  double min_kink_bend = 0.3;
   // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
   int texture_window_px = 1;
   void Check() const;
