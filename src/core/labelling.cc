@@ -10,7 +10,8 @@
 //     four columns or more) n = 1, since the planes that miss the far surface fall on the
 //     occluder; two peaks on either side of a texture edge and closer than a spacing (the
 //     silhouette under a nose), or with the dark rim of a nearer surface between them
-//     (LinePeak::rim_below), cast no vote.
+//     (LinePeak::rim_below), cast no vote; onto a nearer surface's top flank
+//     (LinePeak::flank_below), n = 1.
 //  2. Votes between the same two segments are pooled; the relative ids come from a maximum
 //     spanning tree grown from the longest segment of the reference column, then from a robust
 //     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
@@ -67,6 +68,9 @@ namespace {
 
 constexpr float kShadowVoteWeight = 2.0f;  // a shadow column outweighs two spacing columns
 constexpr int kMinShadowColumns = 4;       // fewer flagged columns between two lines are noise
+// Fewer columns onto a nearer surface's top flank between two lines are noise (at 640 px; under
+// harsh imaging at 1600 px single columns put the lower left face one id off, seed 1).
+constexpr int kMinFlankColumnsAt640 = 2;
 constexpr int kMaxStep = 6;  // at most this many missing lines between two adjacent peaks
 // Segments longer than this (in peaks at 640 px width) are not verified by the depth check.
 constexpr int kMaxCheckedLengthAt640 = 80;
@@ -77,12 +81,15 @@ struct Entry {
   bool shadow_below = false;  // a laser shadow lies between this peak and the next one down
   float albedo = 0.f;         // texture level under the peak, 0 = unknown
   bool rim_below = false;     // a nearer surface's dark rim lies between this peak and the next
+  bool flank_below = false;  // the next peak down is on a nearer surface's top flank
 };
 
 struct EdgeVotes {
   std::array<float, 2 * kMaxStep + 1> votes{};  // index n + kMaxStep: L_b - L_a = n
   // Columns where a laser shadow separates the two, and what they would vote by spacing.
   int shadow_columns = 0, shadow_sign = 1;
+  // Columns where the lower one's peak is on a nearer surface's top flank, a step of one.
+  int flank_columns = 0, flank_sign = 1;
   std::array<float, 2 * kMaxStep + 1> shadow_fallback{};
 };
 
@@ -135,7 +142,7 @@ double NominalSpacingPx(const Rig& rig) {
 // Returns the number of segments moved to another id (the caller re-checks the line order).
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
-                           std::vector<int>& label, std::vector<char>& labelled) {
+                           bool use_flanks, std::vector<int>& label, std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
   const int num_lines = static_cast<int>(raster.elevation_angles_deg.size());
@@ -160,6 +167,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
   struct Votes {
     std::array<int, 2 * kMaxOffset + 1> agree{};  // index k + kMaxOffset: id + k agrees
     int columns = 0;                                // columns with a prediction
+    int edge_columns = 0;                           // columns where a depth edge cut the search
   };
   auto vote = [&](int s) {
     Votes votes;
@@ -187,13 +195,19 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       std::array<Near, 2> above{}, below{};
       int num_above = 0, num_below = 0;
       const auto first_below = FirstAtOrBelow(col, p.v);
+      // Not across a nearer surface's top flank: the surfaces either side are not one.
+      auto is_edge = [&](const Entry& e) { return use_flanks && e.flank_below; };
+      bool cut = false;
       for (auto it = first_below; it != col.begin() && num_above < 2;) {
         --it;
+        if (is_edge(*it)) { cut = true; break; }
         if (usable(*it, above[num_above])) ++num_above;
       }
       for (auto it = first_below; it != col.end() && num_below < 2; ++it) {
         if (it->v > p.v && usable(*it, below[num_below])) ++num_below;
+        if (it->v >= p.v && is_edge(*it)) { cut = true; break; }
       }
+      votes.edge_columns += cut;
       // Locally planar across the lines: linear in the row between the neighbours above and
       // below, else extrapolated from two on one side (a receding surface, like the lower half
       // of a ball, changes depth steadily from line to line; one neighbour alone would pull
@@ -275,6 +289,9 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     const Votes votes = vote(s);
     trusted[s] = true;
     if (votes.columns < 4) continue;
+    // Below a flank in most columns (the top line of a lip): the columns left to predict from
+    // are its ends, where the flank fades into the surface around; they do not outvote the gap.
+    if (votes.edge_columns >= votes.columns) continue;
     const int k = best_offset(votes);
     const int own = votes.agree[kMaxOffset], best = votes.agree[k + kMaxOffset];
     if (k != 0 && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns) {
@@ -444,12 +461,13 @@ int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& la
 // rest comes from the votes that leave it, across its borders. Where those disagree among
 // themselves, the offset is a guess: at a protrusion the gap to the surface around counts its
 // parallax as lines (the upper lip's top: two steps for one), or hides lines under its rim.
-// Measured over noise seeds 1-6: on the realistic head the lips' patch (about 420 peaks) had
-// 25-79 % of its border votes' weight agreeing with the ids it was given (one or two ids off at
-// five seeds), the nose's and the head's other patches of 60 peaks or more 86 % or more. On
-// the other scenes only the harsh pot has patches below 90 %; at seed 4 one of 257 peaks, at
-// 69 %, is dropped though right (coverage 51.5 -> 47.6 %). Patches below min_agreement are
-// returned, to be dropped, not guessed; so are none that hold the top-most lines.
+// Measured over noise seeds 1-6: under realistic imaging no patch of 60 peaks or more on any
+// scene falls below 86 % (before the flank votes of step 1, the lips' patch had 25-79 % and was
+// one or two ids off at five seeds). Under harsh imaging the lips fall below at seed 2 (252
+// peaks; dropped, the head's > 4 mm 10.2 -> 7.5 %) and at 1280 px at seed 3 (1002 peaks;
+// 3.7 -> 0.4 %); so does one right patch of 257 peaks on the harsh pot at seed 4 (69 %;
+// coverage 51.5 -> 47.6 %). Patches below min_agreement are returned, to be dropped, not
+// guessed; none that hold the top-most lines are.
 constexpr float kPatchWeight = 10.0f;
 constexpr int kMinPatchPeaksAt640 = 60;
 std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
@@ -573,7 +591,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // Column index: peaks of every column, top first.
   std::vector<std::vector<Entry>> columns(width);
   for (int si = 0; si < num_segments; ++si) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below});
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
   }
   for (auto& c : columns) {
     std::sort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
@@ -688,6 +706,21 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       // six noise seeds (ids 72.9-90.7 % -> 94.4-95.6 %): without it the lower face came out
       // one id off through the lips and cheek flanks at seed 2, the nose two ids off at seed 3.
       if (c[k].rim_below && !shadow) n = 0;
+      // Onto a nearer surface's top flank (LinePeak::flank_below) nothing is hidden, but the
+      // gap holds the flank's parallax: counted in spacings it says two for one. Between one
+      // and two spacings the step is one (two would put the flank behind the surface above);
+      // wider gaps may hide a line lost on the grazing flank: no vote. Weighed as a shadow.
+      // Like a shadow, trusted along a run of columns only. (Off, the flank is a rim: no vote.)
+      if (c[k].flank_below && !shadow) {
+        const float r = (c[k + 1].v - c[k].v) / spacing_at(u, 0.5f * (c[k].v + c[k + 1].v));
+        const int a = c[k].segment, b = c[k + 1].segment;
+        if (options.use_near_flanks && r > 1.0f && r < 2.0f && a != b) {
+          EdgeVotes& ev = edge(std::min(a, b), std::max(a, b));
+          ++ev.flank_columns;
+          ev.flank_sign = a < b ? 1 : -1;  // the upper peak's segment is the lower index: +1
+        }
+        continue;
+      }
       if (n == 0 && !shadow) continue;
       int a = c[k].segment, b = c[k + 1].segment;
       const int sign = a < b ? 1 : -1;
@@ -704,6 +737,11 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       const int signed_n = sign * n;
       // Gaps of several lines are weaker evidence than a gap of one.
       edge(a, b).votes[signed_n + kMaxStep] += weight;
+    }
+  }
+  for (EdgeVotes& ev : edges) {
+    if (ev.flank_columns >= kMinFlankColumnsAt640 * WidthScale(rig)) {
+      ev.votes[ev.flank_sign + kMaxStep] += kShadowVoteWeight * ev.flank_columns;
     }
   }
   for (EdgeVotes& ev : edges) {
@@ -1015,7 +1053,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
                               "line must be visible and long enough");
   }
   if (options.check_surface_continuity) {
-    if (CheckSurfaceContinuity(segments, columns, rig, top, label, labelled) > 0) enforce_order();
+    if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks, label, labelled) > 0) enforce_order();
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {

@@ -142,6 +142,10 @@ float RippleAboveTails(const cv::Mat& s, int u, int r0, int r1) {
 // cheek's flank) and hide an unknown number of lines; the labeller takes no vote across them.
 // Measured on the realistic head over six noise seeds: ids 72.9-90.7 % without the rim votes
 // dropped, 94.4-95.6 % with them (0.97-0.99 give the same; 0.95 misses the lips at two seeds).
+// A rim above a nearer surface (the top of the upper lip, under the face) hides nothing: the
+// camera, above the source, sees more of that flank than the laser lights. There the line
+// below the rim runs on the flank, where the laser grazes (dim and broad); such gaps are
+// flagged flank_below instead of rim_below.
 void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& texture_bgr, int channel,
                         float bright_level, float noise, double rim_ratio, int min_shadow_rows) {
   constexpr float kMinLineHalfWidth = 2.0f;  // half-maximum width at least assumed for a line
@@ -151,6 +155,12 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
   // A rim is judged only between lit surfaces: on a dark patch the texture's noise dips too.
   constexpr float kMinRimSideOfBright = 0.3f;
+  // A rim with a line below it this much broader and dimmer than the one above is a nearer
+  // surface's top flank (LinePeak::flank_below). Measured at the upper lip's top (realistic
+  // head, 1280 px): width 7.6 vs 4.7 px, level 80 vs 263. 1.5 missed the flank at 640 px in
+  // enough columns that the lips' lines came out one off; 1.2 did worse under harsh imaging.
+  constexpr float kMinFlankWidening = 1.3f;
+  constexpr float kMaxFlankDimming = 0.6f;
   // Columns are independent: ranges of them on all cores.
   cv::parallel_for_(cv::Range(0, static_cast<int>(peaks.columns.size())), [&](const cv::Range& range) {
     for (int u = range.start; u < range.end; ++u) {
@@ -171,6 +181,13 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
             darkest = std::min(darkest, level);
           }
           col[k].rim_below = darkest < static_cast<float>(rim_ratio) * side;
+          // The line below the rim dimmer and broader than the one above: the laser grazes it,
+          // so it lies on a nearer surface's top flank, not on the far surface under a nose.
+          if (col[k].rim_below && col[k + 1].width_px > kMinFlankWidening * col[k].width_px &&
+              col[k + 1].intensity < kMaxFlankDimming * col[k].intensity) {
+            col[k].rim_below = false;
+            col[k].flank_below = true;
+          }
         }
         if (r1 - r0 + 1 < min_shadow_rows) continue;  // the shadow itself, between the two lines
         float lo = 1e9f, hi = -1e9f;

@@ -96,10 +96,10 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
-// issue note: on the head, the lips are dropped where their offset is ambiguous (coverage),
-// at other noise seeds fragments at a cheek's outer rim sit two lines off, and under harsh
-// imaging the whole nose does; on sphere and pot, coverage stops short of the grazing rims,
-// where the lines squeeze closer than the 3-pixel Gaussian resolves.
+// issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), at other
+// noise seeds fragments at a cheek's outer rim sit a line or two off, and under harsh imaging
+// the chin and nose do; on sphere and pot, coverage stops short of the grazing rims, where the
+// lines squeeze closer than the 3-pixel Gaussian resolves.
 struct Bounds {
   double rms_mm, over_4mm, coverage, ids_right;
   bool meets_issue_target;
@@ -118,7 +118,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
       {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.002, 0.86, 0.995, false}},  // short on coverage only
+      {"head/realistic", {0.4, 0.002, 0.88, 0.995, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
@@ -313,36 +313,63 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
 }
 
 // Labelling step 2c: the lips protrude about 11 mm, more than a line's depth step (8.6 mm),
-// and the votes across their border disagree (the gap above the upper lip counts its parallax
-// as lines, the one under the lower lip hides lines). Left in, the lips came out one or two
-// ids off at five of six noise seeds; dropped, they leave a hole (about 1 % of the head's
-// area), which hole filling must not bridge with the chin's lines behind them.
+// and under harsh imaging the votes across their border disagree (dim lines lost on the
+// upper lip's grazing top, lines hidden under the lower lip). Left in, at seed 2 they came out
+// one id off; dropped, they leave a hole, which hole filling must not bridge with the chin's
+// lines behind them.
 TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
   const auto head = sim::MakeScene("head");
-  for (const unsigned seed : {2u, 3u}) {
-    sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-    imaging.supersample = 3;
-    imaging.seed = seed;
-    const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
-    ReconstructionOptions off;
-    off.labels.min_patch_border_agreement = 0;
-    const ReconstructionResult kept = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
-    const ReconstructionResult dropped = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-    const double over_kept = sim::EvaluatePointsAgainstScene(kept.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
-    const double over_dropped =
-        sim::EvaluatePointsAgainstScene(dropped.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
-    std::printf("seed %u: > 4 mm %.3f %% with the lips, %.3f %% without\n", seed, 100 * over_kept, 100 * over_dropped);
-    EXPECT_TRUE(kept.labelling.ambiguous_patch_segments.empty());
-    EXPECT_GT(over_kept, 0.02) << "seed " << seed;     // measured 3.3 and 3.1 %
-    EXPECT_LT(over_dropped, 0.008) << "seed " << seed;  // measured 0.52 and 0.59 %
-    // What was dropped is the lips (the head's mouth, 255-385 x 330-380 px in this rig).
-    ASSERT_FALSE(dropped.labelling.ambiguous_patch_segments.empty());
-    for (const int i : dropped.labelling.ambiguous_patch_segments) {
-      for (const LinePeak& p : dropped.segments[i].peaks) {
-        EXPECT_TRUE(p.u >= 255 && p.u <= 385 && p.v >= 330 && p.v <= 380) << p.u << " " << p.v;
-      }
+  sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
+  imaging.supersample = 3;
+  imaging.seed = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  ReconstructionOptions off;
+  off.labels.min_patch_border_agreement = 0;
+  const ReconstructionResult kept = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
+  const ReconstructionResult dropped = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const double over_kept = sim::EvaluatePointsAgainstScene(kept.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  const double over_dropped = sim::EvaluatePointsAgainstScene(dropped.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  std::printf("> 4 mm %.3f %% with the lips, %.3f %% without\n", 100 * over_kept, 100 * over_dropped);
+  EXPECT_TRUE(kept.labelling.ambiguous_patch_segments.empty());
+  EXPECT_LT(over_dropped, over_kept - 0.015);  // measured 10.17 -> 7.51 %
+  // What was dropped is the lips (the head's mouth, 255-385 x 330-380 px in this rig).
+  ASSERT_FALSE(dropped.labelling.ambiguous_patch_segments.empty());
+  for (const int i : dropped.labelling.ambiguous_patch_segments) {
+    for (const LinePeak& p : dropped.segments[i].peaks) {
+      EXPECT_TRUE(p.u >= 255 && p.u <= 385 && p.v >= 330 && p.v <= 380) << p.u << " " << p.v;
     }
   }
+  // Under realistic imaging the lips' border votes agree (the flank votes above the upper lip):
+  // nothing is dropped at any of the six seeds measured; here, seed 2.
+  imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 3;
+  imaging.seed = 2;
+  const sim::RasterShot clear = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  EXPECT_TRUE(Reconstruct(clear.laser_bgr, clear.texture_bgr, clear.rig, ReconstructionOptions{})
+                  .labelling.ambiguous_patch_segments.empty());
+}
+
+// Labelling step 1: the upper lip's top is a nearer surface's top flank below the face. The
+// texture shows a rim there, but nothing is hidden (the camera, above the source, sees more of
+// the flank than the laser lights): the id steps by one, though the gap, which holds the lip's
+// parallax, is 1.4 spacings. The line on the flank is dim and broad (the laser grazes it).
+// Without these votes the lips hung on the lower lip's rim alone and came out one id off at
+// 1280 px under every imaging preset (realistic: > 4 mm 3.8 %).
+TEST(Reconstruction, TheUpperLipsTopFlankStepsByOne) {
+  const auto head = sim::MakeScene("head");
+  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(1280), imaging);
+  ReconstructionOptions off;
+  off.labels.use_near_flanks = false;
+  const ReconstructionResult without = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
+  const ReconstructionResult with = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const double over_without = sim::EvaluatePointsAgainstScene(without.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  const double over_with = sim::EvaluatePointsAgainstScene(with.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  std::printf("1280 px: > 4 mm %.3f %% without the flank votes, %.3f %% with\n", 100 * over_without, 100 * over_with);
+  EXPECT_GT(over_without, 0.02);
+  EXPECT_LT(over_with, 0.004);  // measured 0.19 %
+  EXPECT_GE(IdAccuracy(with, *head, shot.rig), 0.995);
 }
 
 // Segments: the face's lines behind the left cheek's outer rim join the cheek's lines (two ids
@@ -503,8 +530,8 @@ TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
   // came out two ids off (harsh head: 10.8 % of the vertices > 4 mm, ids 89.7 %).
   const Metrics m = MeasureAtWidth("head", "harsh", 1280);
-  EXPECT_LE(m.over_4mm, 0.07);   // measured 5.7 %
-  EXPECT_GE(m.ids_right, 0.94);  // measured 94.8 %
+  EXPECT_LE(m.over_4mm, 0.01);   // measured 0.22 % (5.7 % before the lip's flank votes)
+  EXPECT_GE(m.ids_right, 0.99);  // measured 99.76 %
   const ReconstructionOptions scaled = ScaledToImage(ReconstructionOptions{}, 1280);
   EXPECT_EQ(scaled.segments.texture_window_px, 2);
   EXPECT_EQ(scaled.extraction.min_shadow_rows, 12);

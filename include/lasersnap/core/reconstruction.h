@@ -59,6 +59,11 @@ struct LinePeak {
   // its column, darker than both peaks' surfaces: the rim of a nearer surface (lit by the flash
   // at a grazing angle), where the gap hides an unknown number of lines.
   bool rim_below = false;
+  // The texture photo shows a rim between this peak and the next one down, and that one is
+  // dimmer and broader (the laser grazes it): the next peak is on a nearer surface's top flank
+  // (the upper lip below the face). Nothing is hidden across such a gap (the camera, above the
+  // source, sees more of the flank than the laser lights): the id steps by one.
+  bool flank_below = false;
   // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
   float albedo = 0.f;
   // The shorter half-width at half maximum over the longer, about the sub-pixel centre:
@@ -146,6 +151,9 @@ struct LabelOptions {
   bool check_surface_continuity = true;
   // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
   bool use_laser_shadows = true;
+  // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
+  // the id steps by one, and the depth check does not predict across it (labelling.cc).
+  bool use_near_flanks = true;
   // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
   // factor cast no vote (they lie on either side of a silhouette). 0 = off.
   double max_vote_albedo_ratio = 1.6;
