@@ -37,7 +37,7 @@ const char* OverlayName(Overlay overlay) {
     case Overlay::kReferenceColumn: return "Reference column";
     case Overlay::kFilled: return "Filled gaps";
     case Overlay::kOutliers: return "Removed outliers";
-    case Overlay::kShadows: return "Laser shadows";
+    case Overlay::kShadows: return "Shadows and flanks";
     case Overlay::kRims: return "Rim gaps";
   }
   return "";
@@ -256,12 +256,14 @@ void ImageView::SetOcclusionCues(const LinePeaks& peaks) {
   for (const auto& column : peaks.columns) {
     for (size_t k = 0; k + 1 < column.size(); ++k) {
       const LinePeak& p = column[k];
-      if (!p.shadow_below && !p.rim_below) continue;
+      if (!p.shadow_below && !p.flank_below && !p.rim_below) continue;
       const QPointF top = ScenePoint(p.u, p.v), bottom = ScenePoint(p.u, column[k + 1].v);
-      QPainterPath& path = p.shadow_below ? shadows : rims;
+      // A nearer surface's top flank steps the id by one, as a shadow does: drawn with them.
+      const bool one_step = p.shadow_below || p.flank_below;
+      QPainterPath& path = one_step ? shadows : rims;
       path.moveTo(top);
       path.lineTo(bottom);
-      ++(p.shadow_below ? num_shadows : num_rims);
+      ++(one_step ? num_shadows : num_rims);
     }
   }
   for (const auto& [overlay, path, count] :

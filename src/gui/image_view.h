@@ -45,9 +45,10 @@ class ImageView : public QGraphicsView {
   void SetReferenceColumn(int u);
   void SetFilledSamples(const std::vector<Sample3D>& samples);
   void SetRemovedOutliers(const std::vector<Sample3D>& samples);
-  // The gaps the labeller treats specially: laser shadows (LinePeak::shadow_below, the id steps
-  // by one across them) and rim gaps (rim_below, no vote across them), each a vertical stroke
-  // from the flagged peak down to the next peak of its column.
+  // The gaps the labeller treats specially: laser shadows and nearer surfaces' top flanks
+  // (LinePeak::shadow_below, flank_below; the id steps by one across them) and rim gaps
+  // (rim_below, no vote across them), each a vertical stroke from the flagged peak down to the
+  // next peak of its column.
   void SetOcclusionCues(const LinePeaks& peaks);
 
   // Extra marks drawn by the calibration wizard: detected corners, wall lines, ruler clicks.

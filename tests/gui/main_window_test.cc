@@ -168,8 +168,8 @@ class MainWindowTest : public QObject {
     int shadows = 0, rims = 0;
     for (const auto& column : reference_.peaks.columns) {
       for (size_t k = 0; k + 1 < column.size(); ++k) {
-        shadows += column[k].shadow_below;
-        rims += column[k].rim_below && !column[k].shadow_below;
+        shadows += column[k].shadow_below || column[k].flank_below;
+        rims += column[k].rim_below && !column[k].shadow_below && !column[k].flank_below;
       }
     }
     QCOMPARE(view->OverlayElementCount(Overlay::kShadows), shadows);
