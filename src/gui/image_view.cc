@@ -37,8 +37,22 @@ const char* OverlayName(Overlay overlay) {
     case Overlay::kReferenceColumn: return "Reference column";
     case Overlay::kFilled: return "Filled gaps";
     case Overlay::kOutliers: return "Removed outliers";
-    case Overlay::kShadows: return "Shadows and flanks";
+    case Overlay::kShadows: return "Shadows";
     case Overlay::kRims: return "Rim gaps";
+  }
+  return "";
+}
+
+const char* OverlayHint(Overlay overlay) {
+  switch (overlay) {
+    case Overlay::kPeaks: return "Every laser-line peak found in the photo (section 4.1)";
+    case Overlay::kSegments: return "Segments coloured by their line id; grey: dropped, not guessed";
+    case Overlay::kReferenceColumn: return "The column crossing the most segments, where labelling starts";
+    case Overlay::kFilled: return "Samples added by hole filling along lines (section 4.3.1)";
+    case Overlay::kOutliers: return "Samples removed at skinny Delaunay triangles (section 4.3)";
+    case Overlay::kShadows:
+      return "Gaps across which the line id steps by one: laser shadows, and a nearer surface's top flank";
+    case Overlay::kRims: return "Rims of nearer surfaces: the gap may hide lines, so no vote is taken across it";
   }
   return "";
 }

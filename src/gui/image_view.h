@@ -23,7 +23,8 @@ namespace lasersnap::gui {
 
 enum class Overlay { kPeaks = 0, kSegments, kReferenceColumn, kFilled, kOutliers, kShadows, kRims };
 constexpr int kNumOverlays = 7;
-const char* OverlayName(Overlay overlay);  // "Peaks", "Segments by line", ...
+const char* OverlayName(Overlay overlay);  // "Extracted peaks", "Segments by line", ...
+const char* OverlayHint(Overlay overlay);  // one sentence, for the toggle's tooltip
 QColor OverlayColor(Overlay overlay);      // the legend swatch colour
 // Pseudo-colour of line `line_id` (neighbouring lines get well separated hues); grey for -1.
 QColor LineColor(int line_id);

@@ -190,6 +190,7 @@ void MainWindow::BuildActions() {
   for (int i = 0; i < kNumOverlays; ++i) {
     const auto overlay = static_cast<Overlay>(i);
     overlay_actions_[i] = new QAction(SwatchIcon(OverlayColor(overlay)), tr(OverlayName(overlay)), this);
+    overlay_actions_[i]->setToolTip(tr(OverlayHint(overlay)));
     overlay_actions_[i]->setCheckable(true);
     overlay_actions_[i]->setChecked(true);
     overlay_actions_[i]->setShortcut(QKeySequence(QStringLiteral("Ctrl+%1").arg(i + 1)));
