@@ -1,5 +1,6 @@
 // Paper section 4.2, first step: adjacent peaks into segments.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 
@@ -266,17 +267,6 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   return out;
 }
 
-// Least-squares image slope (px per column) of peaks [a, b).
-float Slope(const std::vector<LinePeak>& p, int a, int b) {
-  double su = 0, sv = 0, suu = 0, suv = 0;
-  const int m = b - a;
-  for (int i = a; i < b; ++i) {
-    su += p[i].u, sv += p[i].v, suu += double(p[i].u) * p[i].u, suv += double(p[i].u) * p[i].v;
-  }
-  const double d = m * suu - su * su;
-  return d > 0 ? static_cast<float>((m * suv - su * sv) / d) : 0.f;
-}
-
 // Cuts a chain where its course bends (the slopes over 5w peaks before and after differ by
 // min_bend or more) and the texture under it, on a lit surface, steps by min_ratio across.
 // At a cheek's outer rim the face's line behind it emerges at the row where the cheek's line,
@@ -291,11 +281,29 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
   std::vector<Segment> out;
   out.reserve(segments.size());
   const int k = 5 * w;
+  // Prefix sums of u, v, u^2 and u v (u relative to the segment's first column): each window's
+  // least-squares slope in constant time.
+  std::vector<std::array<double, 4>> sums;
   for (Segment& seg : segments) {
     const auto& p = seg.peaks;
     const int n = static_cast<int>(p.size());
+    if (n < 2 * k) {
+      out.push_back(std::move(seg));
+      continue;
+    }
+    sums.assign(n + 1, {0.0, 0.0, 0.0, 0.0});
+    for (int i = 0; i < n; ++i) {
+      const double u = p[i].u - p[0].u, v = p[i].v;
+      sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
+    }
+    auto slope = [&](int a, int b) {  // peaks [a, b), px per column
+      const double m = b - a, su = sums[b][0] - sums[a][0], sv = sums[b][1] - sums[a][1];
+      const double suu = sums[b][2] - sums[a][2], suv = sums[b][3] - sums[a][3];
+      const double d = m * suu - su * su;
+      return d > 0 ? static_cast<float>((m * suv - su * sv) / d) : 0.f;
+    };
     std::vector<int> cuts;
-    auto bend = [&](int i) { return std::abs(Slope(p, i - k, i) - Slope(p, i, i + k)); };
+    auto bend = [&](int i) { return std::abs(slope(i - k, i) - slope(i, i + k)); };
     for (int i = k; i + k <= n; ++i) {
       if (bend(i) < min_bend) continue;
       // The sharpest bend of this run.
