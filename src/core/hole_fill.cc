@@ -141,7 +141,13 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
           for (const Sample3D* m : bucket[bi]) {
             if (m->line_id == new_ids[i] || std::abs(m->pixel[0] - u) > 0.5f * step) continue;
             const float dv = m->pixel[1] - v;
-            if (std::abs(dv) < half_spacing || (m->line_id < new_ids[i]) != (dv < 0)) free = false;
+            // Lines k apart closer than k/4 of a spacing (at least half a spacing) cannot share
+            // one surface with the bridge: under the nose's tip its line 37 ran 3.5 px above a
+            // bridge of line 40, which passed behind the tip (realistic head, seed 5: 9 filled
+            // samples 16-18 mm off).
+            const float lines_apart = static_cast<float>(std::abs(m->line_id - new_ids[i]));
+            const float need = half_spacing * std::max(1.f, 0.5f * lines_apart);
+            if (std::abs(dv) < need || (m->line_id < new_ids[i]) != (dv < 0)) free = false;
           }
         }
       }

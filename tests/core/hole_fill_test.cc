@@ -94,6 +94,24 @@ TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {
   EXPECT_EQ(FillHoles(samples, rig, plain).size(), 60u);
 }
 
+TEST(HoleFill, LeavesAGapOpenUnderALineSeveralIdsAwayCloseAbove) {
+  // Under a nose's tip: the nose's line runs 5 px above the place of line 5's gap (lines 8 px
+  // apart elsewhere: half a spacing is 4 px). Three ids in 5 px share no surface with the
+  // bridge (k ids need k/4 of a spacing); two ids may (a squeezed surface), and line 5 is
+  // bridged under them.
+  const Rig rig = MakePrototypeRig();
+  auto with_line_above = [&](int id) {
+    std::vector<Sample3D> samples;
+    AddLine(samples, rig, 100, 200, 150.0, 5);
+    AddLine(samples, rig, 240, 340, 150.0, 5);
+    AddLine(samples, rig, 100, 340, 158.0, 6);
+    AddLine(samples, rig, 204, 236, 145.0, id);
+    return CountOfLine(FillHoles(samples, rig, HoleFillOptions{}), 5);
+  };
+  EXPECT_EQ(with_line_above(2), 0);
+  EXPECT_EQ(with_line_above(3), 20);
+}
+
 TEST(HoleFill, LeavesAGapOpenWhereAnUnplacedLineRunsAlongIt) {
   // Lines 4-6, 8 px apart; line 5's gap over u 200-238 holds a line labelling dropped, 5 px
   // below the bridge's row (its own course, on a nearer surface): no hole to fill. Dropped
