@@ -64,6 +64,15 @@ double TexcoordError(const Mesh& mesh, const sim::Scene& scene, const Rig& rig) 
   return worst;
 }
 
+// A photo pair of the scene by the prototype rig at `width` px under an imaging preset and
+// noise seed (supersampled 3x at 640 px, 2x above, as in the figures of the issue note).
+sim::RasterShot RenderShot(const sim::Scene& scene, const std::string& preset, unsigned seed, int width = 640) {
+  sim::ImagingOptions imaging = sim::ImagingPreset(preset);
+  imaging.supersample = width == 640 ? 3 : 2;
+  imaging.seed = seed;
+  return sim::RenderRasterShot(scene, MakePrototypeRig(width), imaging);
+}
+
 Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
                 std::vector<double> distortion = {}, bool surface_check = true,
                 double dark_patch_albedo_ratio = LabelOptions{}.dark_patch_albedo_ratio) {
@@ -294,10 +303,7 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
   auto ids_with = [&](const std::string& preset, unsigned seed, bool cuts, bool rims) {
-    sim::ImagingOptions imaging = sim::ImagingPreset(preset);
-    imaging.supersample = 3;
-    imaging.seed = seed;
-    const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+    const sim::RasterShot shot = RenderShot(*head, preset, seed);
     ReconstructionOptions o;
     if (!cuts) o.segments.min_valley_ratio = 0;
     if (!rims) o.extraction.rim_valley_ratio = 0;
@@ -319,10 +325,7 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
 // lines behind them.
 TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
   const auto head = sim::MakeScene("head");
-  sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
-  imaging.supersample = 3;
-  imaging.seed = 2;
-  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  const sim::RasterShot shot = RenderShot(*head, "harsh", 2);
   ReconstructionOptions off;
   off.labels.min_patch_border_agreement = 0;
   const ReconstructionResult kept = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
@@ -341,10 +344,7 @@ TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
   }
   // Under realistic imaging the lips' border votes agree (the flank votes above the upper lip):
   // nothing is dropped at any of the six seeds measured; here, seed 2.
-  imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 3;
-  imaging.seed = 2;
-  const sim::RasterShot clear = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  const sim::RasterShot clear = RenderShot(*head, "realistic", 2);
   EXPECT_TRUE(Reconstruct(clear.laser_bgr, clear.texture_bgr, clear.rig, ReconstructionOptions{})
                   .labelling.ambiguous_patch_segments.empty());
 }
@@ -357,9 +357,7 @@ TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
 // 1280 px under every imaging preset (realistic: > 4 mm 3.8 %).
 TEST(Reconstruction, TheUpperLipsTopFlankStepsByOne) {
   const auto head = sim::MakeScene("head");
-  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 2;
-  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(1280), imaging);
+  const sim::RasterShot shot = RenderShot(*head, "realistic", 1, 1280);
   ReconstructionOptions off;
   off.labels.use_near_flanks = false;
   const ReconstructionResult without = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
@@ -374,14 +372,11 @@ TEST(Reconstruction, TheUpperLipsTopFlankStepsByOne) {
 
 // Segments: the face's lines behind the left cheek's outer rim join the cheek's lines (two ids
 // lower) at the same rows; at noise seed 6 one such chain carried the strip of face behind the
-// rim two ids off. Cut where it bends (SplitAtKinks): ids 99.07 -> 99.54 %, > 4 mm 0.98 ->
-// 0.56 %.
+// rim two ids off. Cut where it bends (SplitAtKinks): ids 99.26 -> 99.77 %, > 4 mm 0.78 ->
+// 0.31 %.
 TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
   const auto head = sim::MakeScene("head");
-  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 3;
-  imaging.seed = 6;
-  const sim::RasterShot shot = sim::RenderRasterShot(*head, MakePrototypeRig(), imaging);
+  const sim::RasterShot shot = RenderShot(*head, "realistic", 6);
   ReconstructionOptions off;
   off.segments.min_kink_bend = 0;
   const double ids_off = IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off), *head, shot.rig);
