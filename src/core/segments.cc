@@ -126,7 +126,17 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
       if (i >= 5 * w && i + 4 * w < n) {
         const float left = std::max({p[i - 5 * w].intensity, p[i - 4 * w].intensity, p[i - 3 * w].intensity});
         const float right = std::max({p[i + 2 * w].intensity, p[i + 3 * w].intensity, p[i + 4 * w].intensity});
-        const float here = std::min(p[i - 1].intensity, p[i].intensity);
+        // The dip must hold over w peaks on one side of the step at least, as the windows
+        // scale: at 1280 px and above, speckle along a line makes single-peak dips (the
+        // realistic head at 1280 px had 581 segments, 531 with this; at 1600 px its vertices
+        // > 4 mm over seeds 1-6 went 0.03-0.61 % -> 0.08-0.32 %). At 640 px (w = 1) it is the
+        // dimmer of the two peaks at the step, as before.
+        float before_step = 0.f, after_step = 0.f;
+        for (int j = 0; j < w; ++j) {
+          before_step = std::max(before_step, p[i - 1 - j].intensity);
+          after_step = std::max(after_step, p[i + j].intensity);
+        }
+        const float here = std::min(before_step, after_step);
         dip = here < kMaxDipRatio * std::min(left, right);
         // The rim of a nearer surface is dark in the texture photo (lit by the camera's flash
         // at a grazing angle) and a few pixels wide; the far surface's line can meet the near
