@@ -525,8 +525,8 @@ TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
   // came out two ids off (harsh head: 10.8 % of the vertices > 4 mm, ids 89.7 %).
   const Metrics m = MeasureAtWidth("head", "harsh", 1280);
-  EXPECT_LE(m.over_4mm, 0.01);   // measured 0.22 % (5.7 % before the lip's flank votes)
-  EXPECT_GE(m.ids_right, 0.99);  // measured 99.76 %
+  EXPECT_LE(m.over_4mm, 0.01);   // measured 0.32 % (5.7 % before the lip's flank votes)
+  EXPECT_GE(m.ids_right, 0.99);  // measured 99.66 %
   const ReconstructionOptions scaled = ScaledToImage(ReconstructionOptions{}, 1280);
   EXPECT_EQ(scaled.segments.texture_window_px, 2);
   EXPECT_EQ(scaled.extraction.min_shadow_rows, 12);
