@@ -315,11 +315,10 @@ bool Satisfied(const std::vector<int>& label, const std::vector<int>& component,
   return Comparable(label, component, a, nb.other) && label[nb.other] - label[a] == nb.step;
 }
 
-// Blocks of segments held together by strong agreeing votes: union-find over the votes of
-// weight >= kRigidWeight that the labels satisfy. Returns each segment's block (a root index).
-constexpr float kRigidWeight = 3.0f;
-std::vector<int> RigidBlockRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
-                                 const std::vector<int>& label) {
+// Union-find over the votes for which joins(a, neighbour) holds (each vote once). Returns each
+// segment's block (a root index).
+template <typename Joins>
+std::vector<int> BlockRoots(const std::vector<std::vector<Neighbour>>& graph, Joins&& joins) {
   const int n = static_cast<int>(graph.size());
   std::vector<int> parent(n);
   std::iota(parent.begin(), parent.end(), 0);
@@ -329,11 +328,21 @@ std::vector<int> RigidBlockRoots(const std::vector<std::vector<Neighbour>>& grap
   };
   for (int a = 0; a < n; ++a) {
     for (const Neighbour& nb : graph[a]) {
-      if (nb.other > a && nb.weight >= kRigidWeight && Satisfied(label, component, a, nb)) parent[find(a)] = find(nb.other);
+      if (nb.other > a && joins(a, nb)) parent[find(a)] = find(nb.other);
     }
   }
   for (int a = 0; a < n; ++a) parent[a] = find(a);
   return parent;
+}
+
+// Blocks of segments held together by strong agreeing votes: the votes of weight >=
+// kRigidWeight that the labels satisfy.
+constexpr float kRigidWeight = 3.0f;
+std::vector<int> RigidBlockRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                 const std::vector<int>& label) {
+  return BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return nb.weight >= kRigidWeight && Satisfied(label, component, a, nb);
+  });
 }
 
 // Integer polish of the robust fit (beyond the paper). The IRLS minimises sum_e w_e |L_b - L_a
@@ -477,20 +486,9 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
   const int n = static_cast<int>(graph.size());
   std::vector<char> ambiguous(n, 0);
   if (min_agreement <= 0) return ambiguous;
-  std::vector<int> block(n);
-  std::iota(block.begin(), block.end(), 0);
-  auto find = [&](int x) {
-    while (block[x] != x) x = block[x] = block[block[x]];
-    return x;
-  };
-  for (int a = 0; a < n; ++a) {
-    for (const Neighbour& nb : graph[a]) {
-      if (nb.other > a && !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other)) {
-        block[find(a)] = find(nb.other);
-      }
-    }
-  }
-  for (int a = 0; a < n; ++a) block[a] = find(a);
+  const std::vector<int> block = BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
+  });
   std::vector<double> border(n, 0.0), agreeing(n, 0.0);
   std::vector<int> peaks(n, 0);
   for (int a = 0; a < n; ++a) {

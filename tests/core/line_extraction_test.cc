@@ -373,6 +373,23 @@ TEST(Segments, LinesAreCutAtTheDarkRimOfANearerSurface) {
 }
 
 
+// Five lines across every column of the photo, from row v0 every `spacing` rows, on a lit
+// texture level: the lit level elsewhere in the photo (the bright level the texture tests judge
+// by is a high percentile of the peaks' levels).
+void AddLitLines(LinePeaks& peaks, float v0, float spacing, float albedo) {
+  for (int u = 0; u < static_cast<int>(peaks.columns.size()); ++u) {
+    for (int k = 0; k < 5; ++k) {
+      LinePeak p;
+      p.u = u;
+      p.v = v0 + spacing * k;
+      p.intensity = 150.f;
+      p.width_px = 2.5f;
+      p.albedo = albedo;
+      peaks.columns[u].push_back(p);
+    }
+  }
+}
+
 // A cheek's outer rim: a depth step of exactly two line spacings makes the flank's line k + 2
 // run on into the face's line k at the same row. The lines above and below it end at the rim
 // and new ones begin (here a 3-column gap, too wide to bridge), and the texture under it steps
@@ -398,18 +415,7 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
         peaks.columns[u].push_back(p);
       }
     }
-    // The lit level elsewhere in the photo (the bright level is a high percentile).
-    for (int u = 0; u < 200; ++u) {
-      for (int k = 0; k < 5; ++k) {
-        LinePeak p;
-        p.u = u;
-        p.v = 100.f + 4.f * k;
-        p.intensity = 150.f;
-        p.width_px = 2.5f;
-        p.albedo = 120.f;
-        peaks.columns[u].push_back(p);
-      }
-    }
+    AddLitLines(peaks, 100.f, 4.f, 120.f);
     return peaks;
   };
   auto pieces_of_line_2 = [](const std::vector<Segment>& segs) {
@@ -457,17 +463,7 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
       p.albedo = u < 100 ? albedo_left : albedo_right;
       peaks.columns[u].push_back(p);
     }
-    for (int u = 0; u < 200; ++u) {  // lit lines elsewhere set the bright level
-      for (int k = 0; k < 5; ++k) {
-        LinePeak p;
-        p.u = u;
-        p.v = 100.f + 6.f * k;
-        p.intensity = 150.f;
-        p.width_px = 2.5f;
-        p.albedo = 125.f;
-        peaks.columns[u].push_back(p);
-      }
-    }
+    AddLitLines(peaks, 100.f, 6.f, 125.f);
     return peaks;
   };
   auto pieces = [](const LinePeaks& peaks, const SegmentOptions& o = SegmentOptions{}) {
