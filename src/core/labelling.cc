@@ -59,6 +59,9 @@ void LabelOptions::Check() const {
   if (!(min_patch_border_agreement >= 0.0 && min_patch_border_agreement <= 1.0)) {
     ThrowUsage("min patch border agreement must be in [0, 1]");
   }
+  if (!(min_moved_fragment_coverage >= 0.0 && min_moved_fragment_coverage <= 1.0)) {
+    ThrowUsage("min moved fragment coverage must be in [0, 1]");
+  }
   if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
     ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
@@ -136,13 +139,18 @@ double NominalSpacingPx(const Rig& rig) {
 //    turn, so a chain of fragments down a rim is verified outward from the solid lines. What no
 //    trusted line vouches for is dropped, not guessed: a fragment stack beside a silhouette (a
 //    far surface seen past the rim) agrees with itself under one wrong offset.
-//  - A segment whose neighbours clearly prefer another id takes it.
+//  - A segment whose neighbours clearly prefer another id takes it, if they predict its depth
+//    in at least min_moved_coverage of its columns: a few columns at one end of a fragment (where
+//    it crosses a cheek's outer rim into the face's lines) moved it, it became trusted, and the
+//    strip of fragments below it followed it one id off (realistic head, noise seed 5: > 4 mm
+//    0.38 -> 0.07 %, ids 99.63 -> 99.94 %; seed 2: 0.30 -> 0.16 %).
 // Depths use the pinhole model without undistortion: neighbours a few pixels apart share the
 // distortion, and only their difference matters.
 // Returns the number of segments moved to another id (the caller re-checks the line order).
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
-                           bool use_flanks, std::vector<int>& label, std::vector<char>& labelled) {
+                           bool use_flanks, double min_moved_coverage, std::vector<int>& label,
+                           std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
   const int num_lines = static_cast<int>(raster.elevation_angles_deg.size());
@@ -270,7 +278,8 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       if (own >= kMinAgreeing && own >= best) {
         trusted[s] = true;
         changed = true;
-      } else if (k != 0 && best >= kMinAgreeing && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns) {
+      } else if (k != 0 && best >= kMinAgreeing && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns &&
+                 votes.columns >= min_moved_coverage * ((length(s) + scale - 1) / scale)) {
         label[s] += k;
         trusted[s] = true;
         changed = true;
@@ -622,13 +631,42 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       }
     }
   }
+  constexpr size_t kMinCellGaps = 8;
   std::vector<float> cell_spacing(cell_gaps.size(), static_cast<float>(nominal));
   for (size_t i = 0; i < cell_gaps.size(); ++i) {
     auto& g = cell_gaps[i];
-    if (g.size() >= 8) {
+    if (g.size() >= kMinCellGaps) {
       std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
       cell_spacing[i] = g[g.size() / 2];
     }
+  }
+  // Where a receding rim loses every other line (the lower left of the ball), a cell can hold
+  // only two-step gaps, and its median is twice the spacing: every gap there then counts one
+  // step, and a line hung on them comes out one id off (the ball, realistic, noise seed 4:
+  // > 4 mm 0.46 %). The spacing changes smoothly over a surface (it depends on the surface's
+  // slope, not its depth), so a cell measuring 1.7-2.3 times the median of three or more
+  // measured neighbours takes half its own.
+  if (options.halve_doubled_spacing) {
+    std::vector<float> halved = cell_spacing;
+    std::vector<float> around;
+    for (int cy = 0; cy < cells_y; ++cy) {
+      for (int cx = 0; cx < cells_x; ++cx) {
+        const size_t i = static_cast<size_t>(cy) * cells_x + cx;
+        if (cell_gaps[i].size() < kMinCellGaps) continue;
+        around.clear();
+        for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
+          for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
+            const size_t j = static_cast<size_t>(y) * cells_x + x;
+            if (j != i && cell_gaps[j].size() >= kMinCellGaps) around.push_back(cell_spacing[j]);
+          }
+        }
+        if (around.size() < 3) continue;
+        std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
+        const float ratio = cell_spacing[i] / around[around.size() / 2];
+        if (ratio > 1.7f && ratio < 2.3f) halved[i] = 0.5f * cell_spacing[i];
+      }
+    }
+    cell_spacing = std::move(halved);
   }
   auto spacing_at = [&](int u, float v) {
     const int cx = std::clamp(u / kCell, 0, cells_x - 1);
@@ -1051,7 +1089,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
                               "line must be visible and long enough");
   }
   if (options.check_surface_continuity) {
-    if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks, label, labelled) > 0) enforce_order();
+    if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
+                               options.min_moved_fragment_coverage, label, labelled) > 0) enforce_order();
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {

@@ -387,6 +387,50 @@ TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
   EXPECT_GE(ids_on, 0.995);
 }
 
+// > 4 mm share and id accuracy of one photo pair reconstructed with the given options.
+std::pair<double, double> OverAndIds(const sim::Scene& scene, const sim::RasterShot& shot, const ReconstructionOptions& o) {
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o);
+  return {sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, scene, 4.0).fraction_over_threshold,
+          IdAccuracy(r, scene, shot.rig)};
+}
+
+// Labelling step 1: at the ball's lower left a receding rim loses every other line, and one
+// 32 px cell of the spacing estimate holds only two-step gaps (8.2 px, where its neighbours
+// measure 4.3-4.7). At noise seed 4 the gaps there counted one step each and a stack of
+// fragments came out one id off: > 4 mm 0.46 %, ids 99.57 %. Halved, 0 % and 100 %.
+TEST(Reconstruction, ACellSeeingEveryOtherLineTakesHalfItsSpacing) {
+  const auto sphere = sim::MakeScene("sphere");
+  const sim::RasterShot shot = RenderShot(*sphere, "realistic", 4);
+  ReconstructionOptions off;
+  off.labels.halve_doubled_spacing = false;
+  const auto [over_off, ids_off] = OverAndIds(*sphere, shot, off);
+  const auto [over_on, ids_on] = OverAndIds(*sphere, shot, ReconstructionOptions{});
+  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
+              100 * ids_on);
+  EXPECT_GT(over_off, 0.003);
+  EXPECT_LE(over_on, 0.001);
+  EXPECT_GE(ids_on, 0.999);
+}
+
+// Labelling step 6: the depth check moved a fragment beside the left cheek's outer rim on the
+// evidence of 3 of its 18 columns (the others had no trusted lines near); moved, it was
+// trusted, and the fragments below it followed one id off. A move now needs predictions in half
+// the fragment's columns. Realistic head, noise seed 5: > 4 mm 0.38 -> 0.07 %, ids 99.63 ->
+// 99.94 %.
+TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
+  const auto head = sim::MakeScene("head");
+  const sim::RasterShot shot = RenderShot(*head, "realistic", 5);
+  ReconstructionOptions off;
+  off.labels.min_moved_fragment_coverage = 0.0;
+  const auto [over_off, ids_off] = OverAndIds(*head, shot, off);
+  const auto [over_on, ids_on] = OverAndIds(*head, shot, ReconstructionOptions{});
+  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
+              100 * ids_on);
+  EXPECT_GT(over_off, 0.003);
+  EXPECT_LE(over_on, 0.0015);
+  EXPECT_GT(ids_on, ids_off + 0.002);
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges (measured: 90.7 % covered open, 95.6 % filled).

@@ -138,6 +138,10 @@ struct LabelOptions {
   int min_island_length_px = 8;
   // A gap of r local line spacings counts as round(r) steps only if |r - round(r)| is below this.
   double max_spacing_residual = 0.3;
+  // Beyond the paper: a cell of the local spacing estimate that measures about twice what its
+  // neighbours measure sees every other line only (a receding rim loses alternate lines), and
+  // takes half its own (labelling.cc, step 1).
+  bool halve_doubled_spacing = true;
   // The top-most line must span at least this many columns (and a quarter of a typical line),
   // and one of its segments at least half as many.
   int min_top_line_extent_px = 30;
@@ -149,6 +153,9 @@ struct LabelOptions {
   // Beyond the paper: short segments whose depth disagrees with the lines above and below them
   // are moved to the id that agrees, or dropped (labelling.cc, step 6).
   bool check_surface_continuity = true;
+  // The depth check moves a short segment to another id only when at least this share of its
+  // columns have neighbours to predict its depth from. 0 = any number (at least three).
+  double min_moved_fragment_coverage = 0.5;
   // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
   bool use_laser_shadows = true;
   // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
