@@ -543,7 +543,7 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 // real lines on a dark patch pass (they sit on the lattice of lines), and peaks between lines
 // on bright surfaces are not checked (their gaps are measured well enough by steps 1-6).
 void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns, const std::vector<int>& label,
-                                 double ratio, double max_residual, std::vector<char>& labelled) {
+                                 double ratio, double max_residual, bool one_sided, std::vector<char>& labelled) {
   const size_t num_segments = labelled.size();
   std::vector<int> checked(num_segments, 0), off(num_segments, 0);
   for (const auto& col : columns) {
@@ -564,7 +564,38 @@ void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns,
       for (size_t j = i + 1; j < col.size() && !below; ++j) {
         if (brighter(col[j])) below = &col[j];
       }
-      if (!above || !below) continue;
+      if (!above && !below) continue;
+      if (!above || !below) {
+        // At the patch's edge (the pot's dark band runs out past the neck's silhouette) only one
+        // side has brighter lines: the peak must sit a whole number of their spacings (from the
+        // two nearest there) from the nearer one. Within three spacings; further out the
+        // surface may bend. Measured on the realistic pot at noise seed 6: a segment running
+        // along a row of the band crossed two sloping lines and was checked only where lines
+        // lay on both sides (> 4 mm 0.56 -> 0.07 %); harsh pot, seed 4: 0.83 -> 0.19 %.
+        if (!one_sided) continue;
+        const bool up = above != nullptr;
+        const Entry* nearest = up ? above : below;
+        const Entry* beyond = nullptr;
+        const size_t k = static_cast<size_t>(nearest - col.data());
+        if (up) {
+          for (size_t j = k; j-- > 0 && !beyond;) {
+            if (brighter(col[j])) beyond = &col[j];
+          }
+        } else {
+          for (size_t j = k + 1; j < col.size() && !beyond; ++j) {
+            if (brighter(col[j])) beyond = &col[j];
+          }
+        }
+        if (!beyond) continue;
+        const int lines_between = std::abs(label[beyond->segment] - label[nearest->segment]);
+        if (lines_between < 1) continue;
+        const double steps = std::abs(p.v - nearest->v) / (std::abs(beyond->v - nearest->v) / lines_between);
+        if (steps > 3.0) continue;
+        const double x = up ? label[nearest->segment] + steps : label[nearest->segment] - steps;
+        ++checked[p.segment];
+        if (std::abs(x - label[p.segment]) > max_residual) ++off[p.segment];
+        continue;
+      }
       const int la = label[above->segment], lb = label[below->segment];
       if (lb - la < 2) continue;  // no line fits between them; the order check handles that
       const double x = la + (p.v - above->v) / (below->v - above->v) * (lb - la);
@@ -1094,7 +1125,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {
-    DropOffLatticeOnDarkPatches(columns, label, options.dark_patch_albedo_ratio, options.max_spacing_residual, labelled);
+    DropOffLatticeOnDarkPatches(columns, label, options.dark_patch_albedo_ratio, options.max_spacing_residual,
+                                options.check_dark_patch_edges, labelled);
   }
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;

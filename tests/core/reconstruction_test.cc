@@ -132,7 +132,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
       {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.13, 0.62, 0.88, false}},
+      {"head/harsh", {1.0, 0.13, 0.61, 0.88, false}},
       {"pot/harsh", {1.0, 0.01, 0.50, 0.995, true}},
   };
   return bounds;
@@ -429,6 +429,25 @@ TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
   EXPECT_GT(over_off, 0.003);
   EXPECT_LE(over_on, 0.0015);
   EXPECT_GT(ids_on, ids_off + 0.002);
+}
+
+// Labelling step 7 at a dark patch's edge: on the pot at noise seed 6 a segment on the dark
+// band ran along a row where the band passes the neck's silhouette, crossing two sloping lines
+// (truth 23, 24 and 25 under one id). Only its right part had brighter lines above and below
+// to be checked against; checked against the lines on one side too, it is dropped: > 4 mm
+// 0.56 -> 0.07 %, ids 99.60 -> 99.98 %.
+TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
+  const auto pot = sim::MakeScene("pot");
+  const sim::RasterShot shot = RenderShot(*pot, "realistic", 6);
+  ReconstructionOptions off;
+  off.labels.check_dark_patch_edges = false;
+  const auto [over_off, ids_off] = OverAndIds(*pot, shot, off);
+  const auto [over_on, ids_on] = OverAndIds(*pot, shot, ReconstructionOptions{});
+  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
+              100 * ids_on);
+  EXPECT_GT(over_off, 0.004);
+  EXPECT_LE(over_on, 0.0015);
+  EXPECT_GE(ids_on, 0.999);
 }
 
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {

@@ -179,6 +179,9 @@ struct LabelOptions {
   // and below them must sit a whole number of lines from those lines, else they are dropped
   // (noise lifted by the albedo normalisation; labelling.cc, step 7). 0 = off.
   double dark_patch_albedo_ratio = 3.0;
+  // ... and where brighter lines lie on one side only (the patch's edge), a whole number of
+  // their spacings from them.
+  bool check_dark_patch_edges = true;
   void Check() const;
 };
 
