@@ -542,11 +542,19 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 // in at least half of the (three or more) columns checked are dropped, not guessed. Peaks of
 // real lines on a dark patch pass (they sit on the lattice of lines), and peaks between lines
 // on bright surfaces are not checked (their gaps are measured well enough by steps 1-6).
-void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns, const std::vector<int>& label,
-                                 double ratio, double max_residual, bool one_sided, std::vector<char>& labelled) {
+struct EndCut {
+  int segment;
+  int first_u, last_u;  // the columns of the segment's peaks to cut off
+};
+std::vector<EndCut> DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns, const std::vector<int>& label,
+                                                double ratio, double max_residual, bool one_sided, bool cut_ends,
+                                                std::vector<char>& labelled) {
   const size_t num_segments = labelled.size();
   std::vector<int> checked(num_segments, 0), off(num_segments, 0);
+  std::vector<std::vector<std::pair<int, bool>>> verdicts(num_segments);  // (column, off) of checked peaks
+  int u = -1;
   for (const auto& col : columns) {
+    ++u;
     // Most peaks lie on bright surfaces with nothing `ratio` times brighter in their column.
     float brightest = 0.f;
     for (const Entry& e : col) {
@@ -592,21 +600,41 @@ void DropOffLatticeOnDarkPatches(const std::vector<std::vector<Entry>>& columns,
         const double steps = std::abs(p.v - nearest->v) / (std::abs(beyond->v - nearest->v) / lines_between);
         if (steps > 3.0) continue;
         const double x = up ? label[nearest->segment] + steps : label[nearest->segment] - steps;
+        const bool miss = std::abs(x - label[p.segment]) > max_residual;
         ++checked[p.segment];
-        if (std::abs(x - label[p.segment]) > max_residual) ++off[p.segment];
+        off[p.segment] += miss;
+        verdicts[p.segment].push_back({u, miss});
         continue;
       }
       const int la = label[above->segment], lb = label[below->segment];
       if (lb - la < 2) continue;  // no line fits between them; the order check handles that
       const double x = la + (p.v - above->v) / (below->v - above->v) * (lb - la);
+      const bool miss = std::abs(x - label[p.segment]) > max_residual;
       ++checked[p.segment];
-      if (std::abs(x - label[p.segment]) > max_residual) ++off[p.segment];
+      off[p.segment] += miss;
+      verdicts[p.segment].push_back({u, miss});
     }
   }
   constexpr int kMinChecked = 3;
+  std::vector<EndCut> cuts;
   for (size_t s = 0; s < num_segments; ++s) {
-    if (labelled[s] && checked[s] >= kMinChecked && 2 * off[s] >= checked[s]) labelled[s] = false;
+    if (!labelled[s] || checked[s] < kMinChecked) continue;
+    if (2 * off[s] >= checked[s]) {
+      labelled[s] = false;
+      continue;
+    }
+    // Passed, but the checked peaks at one end all miss (three or more): the segment runs off
+    // its line there, along a row of the patch across the sloping lines (the pot's dark band
+    // at noise seed 5: 13 of 57 peaks, 5-11 mm off). That end is cut off, unlabelled.
+    if (!cut_ends) continue;
+    const auto& v = verdicts[s];  // in column order
+    size_t head = 0, tail = 0;
+    while (head < v.size() && v[head].second) ++head;
+    while (tail < v.size() && v[v.size() - 1 - tail].second) ++tail;
+    if (head >= kMinChecked) cuts.push_back({static_cast<int>(s), INT32_MIN, v[head - 1].first});
+    if (tail >= kMinChecked) cuts.push_back({static_cast<int>(s), v[v.size() - tail].first, INT32_MAX});
   }
+  return cuts;
 }
 
 }  // namespace
@@ -616,7 +644,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs one");
   Labelling result;
   result.num_lines_in_rig = static_cast<int>(rig.raster->elevation_angles_deg.size());
-  const int num_segments = static_cast<int>(segments.size());
+  int num_segments = static_cast<int>(segments.size());  // grows when step 7 cuts off ends
   result.segment_line_id.assign(num_segments, -1);
   for (Segment& s : segments) s.line_id = -1;
   if (num_segments == 0) {
@@ -1125,8 +1153,24 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {
-    DropOffLatticeOnDarkPatches(columns, label, options.dark_patch_albedo_ratio, options.max_spacing_residual,
-                                options.check_dark_patch_edges, labelled);
+    const std::vector<EndCut> cuts = DropOffLatticeOnDarkPatches(columns, label, options.dark_patch_albedo_ratio,
+                                                                 options.max_spacing_residual,
+                                                                 options.check_dark_patch_edges,
+                                                                 options.cut_dark_patch_ends, labelled);
+    // The cut ends become segments of their own, unlabelled (shown as dropped).
+    for (const EndCut& cut : cuts) {
+      Segment piece;
+      auto& peaks = segments[cut.segment].peaks;
+      const auto in_cut = [&](const LinePeak& p) { return p.u >= cut.first_u && p.u <= cut.last_u; };
+      std::copy_if(peaks.begin(), peaks.end(), std::back_inserter(piece.peaks), in_cut);
+      peaks.erase(std::remove_if(peaks.begin(), peaks.end(), in_cut), peaks.end());
+      if (peaks.empty()) labelled[cut.segment] = 0;
+      segments.push_back(std::move(piece));
+      label.push_back(INT32_MIN);
+      labelled.push_back(0);
+    }
+    num_segments = static_cast<int>(segments.size());
+    result.segment_line_id.assign(segments.size(), -1);
   }
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;

@@ -450,6 +450,25 @@ TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
   EXPECT_GE(ids_on, 0.999);
 }
 
+// Labelling step 7, the ends: on the pot at noise seed 5 a segment of 57 peaks on the dark band
+// passed the lattice check in its middle, but its last 13 peaks ran along a row across the
+// next sloping line (5-11 mm off). The checked peaks of that end all miss: it is cut off, left
+// unlabelled. > 4 mm 0.22 -> 0.09 %; under harsh imaging the pot goes 0.60 -> 0.04 % (seed 1).
+TEST(Reconstruction, APatchSegmentsEndThatRunsOffItsLineIsCutOff) {
+  const auto pot = sim::MakeScene("pot");
+  ReconstructionOptions off;
+  off.labels.cut_dark_patch_ends = false;
+  for (const auto& [preset, seed] : {std::pair<std::string, unsigned>{"realistic", 5}, {"harsh", 1}}) {
+    const sim::RasterShot shot = RenderShot(*pot, preset, seed);
+    const auto [over_off, ids_off] = OverAndIds(*pot, shot, off);
+    const auto [over_on, ids_on] = OverAndIds(*pot, shot, ReconstructionOptions{});
+    std::printf("%s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", preset.c_str(), seed, 100 * over_off,
+                100 * over_on, 100 * ids_off, 100 * ids_on);
+    EXPECT_LT(over_on, 0.5 * over_off) << preset;
+    EXPECT_GE(ids_on, ids_off) << preset;
+  }
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges (measured: 90.7 % covered open, 95.6 % filled).

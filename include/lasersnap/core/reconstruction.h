@@ -182,6 +182,9 @@ struct LabelOptions {
   // ... and where brighter lines lie on one side only (the patch's edge), a whole number of
   // their spacings from them.
   bool check_dark_patch_edges = true;
+  // ... and a segment that passes but misses at every checked peak of one end (three or more)
+  // has that end cut off, unlabelled.
+  bool cut_dark_patch_ends = true;
   void Check() const;
 };
 
