@@ -387,11 +387,25 @@ TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
   EXPECT_GE(ids_on, 0.995);
 }
 
-// > 4 mm share and id accuracy of one photo pair reconstructed with the given options.
-std::pair<double, double> OverAndIds(const sim::Scene& scene, const sim::RasterShot& shot, const ReconstructionOptions& o) {
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o);
-  return {sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, scene, 4.0).fraction_over_threshold,
-          IdAccuracy(r, scene, shot.rig)};
+// One photo pair reconstructed with a rule off (`off`) and with the defaults: the share of
+// vertices more than 4 mm off and the id accuracy of each, printed.
+struct OffOn {
+  double over_off, ids_off, over_on, ids_on;
+};
+OffOn MeasureOffOn(const std::string& scene_name, const std::string& preset, unsigned seed,
+                   const ReconstructionOptions& off) {
+  const auto scene = sim::MakeScene(scene_name);
+  const sim::RasterShot shot = RenderShot(*scene, preset, seed);
+  auto measure = [&](const ReconstructionOptions& o) {
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o);
+    return std::pair{sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold,
+                     IdAccuracy(r, *scene, shot.rig)};
+  };
+  const auto [over_off, ids_off] = measure(off);
+  const auto [over_on, ids_on] = measure(ReconstructionOptions{});
+  std::printf("%s %s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", scene_name.c_str(), preset.c_str(), seed,
+              100 * over_off, 100 * over_on, 100 * ids_off, 100 * ids_on);
+  return {over_off, ids_off, over_on, ids_on};
 }
 
 // Labelling step 1: at the ball's lower left a receding rim loses every other line, and one
@@ -399,17 +413,12 @@ std::pair<double, double> OverAndIds(const sim::Scene& scene, const sim::RasterS
 // measure 4.3-4.7). At noise seed 4 the gaps there counted one step each and a stack of
 // fragments came out one id off: > 4 mm 0.46 %, ids 99.57 %. Halved, 0 % and 100 %.
 TEST(Reconstruction, ACellSeeingEveryOtherLineTakesHalfItsSpacing) {
-  const auto sphere = sim::MakeScene("sphere");
-  const sim::RasterShot shot = RenderShot(*sphere, "realistic", 4);
   ReconstructionOptions off;
   off.labels.halve_doubled_spacing = false;
-  const auto [over_off, ids_off] = OverAndIds(*sphere, shot, off);
-  const auto [over_on, ids_on] = OverAndIds(*sphere, shot, ReconstructionOptions{});
-  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
-              100 * ids_on);
-  EXPECT_GT(over_off, 0.003);
-  EXPECT_LE(over_on, 0.001);
-  EXPECT_GE(ids_on, 0.999);
+  const OffOn m = MeasureOffOn("sphere", "realistic", 4, off);
+  EXPECT_GT(m.over_off, 0.003);
+  EXPECT_LE(m.over_on, 0.001);
+  EXPECT_GE(m.ids_on, 0.999);
 }
 
 // Labelling step 6: the depth check moved a fragment beside the left cheek's outer rim on the
@@ -418,17 +427,12 @@ TEST(Reconstruction, ACellSeeingEveryOtherLineTakesHalfItsSpacing) {
 // the fragment's columns. Realistic head, noise seed 5: > 4 mm 0.38 -> 0.07 %, ids 99.63 ->
 // 99.94 %.
 TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
-  const auto head = sim::MakeScene("head");
-  const sim::RasterShot shot = RenderShot(*head, "realistic", 5);
   ReconstructionOptions off;
   off.labels.min_moved_fragment_coverage = 0.0;
-  const auto [over_off, ids_off] = OverAndIds(*head, shot, off);
-  const auto [over_on, ids_on] = OverAndIds(*head, shot, ReconstructionOptions{});
-  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
-              100 * ids_on);
-  EXPECT_GT(over_off, 0.003);
-  EXPECT_LE(over_on, 0.0015);
-  EXPECT_GT(ids_on, ids_off + 0.002);
+  const OffOn m = MeasureOffOn("head", "realistic", 5, off);
+  EXPECT_GT(m.over_off, 0.003);
+  EXPECT_LE(m.over_on, 0.0015);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.002);
 }
 
 // Labelling step 7 at a dark patch's edge: on the pot at noise seed 6 a segment on the dark
@@ -437,17 +441,12 @@ TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
 // to be checked against; checked against the lines on one side too, it is dropped: > 4 mm
 // 0.56 -> 0.07 %, ids 99.60 -> 99.98 %.
 TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
-  const auto pot = sim::MakeScene("pot");
-  const sim::RasterShot shot = RenderShot(*pot, "realistic", 6);
   ReconstructionOptions off;
   off.labels.check_dark_patch_edges = false;
-  const auto [over_off, ids_off] = OverAndIds(*pot, shot, off);
-  const auto [over_on, ids_on] = OverAndIds(*pot, shot, ReconstructionOptions{});
-  std::printf("> 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", 100 * over_off, 100 * over_on, 100 * ids_off,
-              100 * ids_on);
-  EXPECT_GT(over_off, 0.004);
-  EXPECT_LE(over_on, 0.0015);
-  EXPECT_GE(ids_on, 0.999);
+  const OffOn m = MeasureOffOn("pot", "realistic", 6, off);
+  EXPECT_GT(m.over_off, 0.004);
+  EXPECT_LE(m.over_on, 0.0015);
+  EXPECT_GE(m.ids_on, 0.999);
 }
 
 // Labelling step 7, the ends: on the pot at noise seed 5 a segment of 57 peaks on the dark band
@@ -455,17 +454,12 @@ TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
 // next sloping line (5-11 mm off). The checked peaks of that end all miss: it is cut off, left
 // unlabelled. > 4 mm 0.22 -> 0.09 %; under harsh imaging the pot goes 0.60 -> 0.04 % (seed 1).
 TEST(Reconstruction, APatchSegmentsEndThatRunsOffItsLineIsCutOff) {
-  const auto pot = sim::MakeScene("pot");
   ReconstructionOptions off;
   off.labels.cut_dark_patch_ends = false;
   for (const auto& [preset, seed] : {std::pair<std::string, unsigned>{"realistic", 5}, {"harsh", 1}}) {
-    const sim::RasterShot shot = RenderShot(*pot, preset, seed);
-    const auto [over_off, ids_off] = OverAndIds(*pot, shot, off);
-    const auto [over_on, ids_on] = OverAndIds(*pot, shot, ReconstructionOptions{});
-    std::printf("%s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", preset.c_str(), seed, 100 * over_off,
-                100 * over_on, 100 * ids_off, 100 * ids_on);
-    EXPECT_LT(over_on, 0.5 * over_off) << preset;
-    EXPECT_GE(ids_on, ids_off) << preset;
+    const OffOn m = MeasureOffOn("pot", preset, seed, off);
+    EXPECT_LT(m.over_on, 0.5 * m.over_off) << preset;
+    EXPECT_GE(m.ids_on, m.ids_off) << preset;
   }
 }
 
