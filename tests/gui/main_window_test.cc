@@ -494,6 +494,9 @@ class MainWindowTest : public QObject {
     QVERIFY(big_outcome.error.isEmpty());
     const long long big_faces = window_->viewport()->NumCells();
     qInfo("1600x1200 pair: %.0f ms, %lld faces", big_outcome.elapsed_ms, big_faces);
+    // Let the window draw the big result first: under Xvfb's software GL its first render takes
+    // longer than a whole job (measured 70 ms), and the first wait below would spend it there.
+    QTest::qWait(300);
     spy.clear();
     int cancelled = 0;
     double worst_ms = 0.0;
