@@ -550,11 +550,9 @@ std::vector<EndCut> DropOffLatticeOnDarkPatches(const std::vector<std::vector<En
                                                 double ratio, double max_residual, bool one_sided, bool cut_ends,
                                                 std::vector<char>& labelled) {
   const size_t num_segments = labelled.size();
-  std::vector<int> checked(num_segments, 0), off(num_segments, 0);
-  std::vector<std::vector<std::pair<int, bool>>> verdicts(num_segments);  // (column, off) of checked peaks
-  int u = -1;
-  for (const auto& col : columns) {
-    ++u;
+  std::vector<std::vector<std::pair<int, bool>>> verdicts(num_segments);  // (column, miss) of checked peaks
+  for (size_t u = 0; u < columns.size(); ++u) {
+    const auto& col = columns[u];
     // Most peaks lie on bright surfaces with nothing `ratio` times brighter in their column.
     float brightest = 0.f;
     for (const Entry& e : col) {
@@ -563,17 +561,21 @@ std::vector<EndCut> DropOffLatticeOnDarkPatches(const std::vector<std::vector<En
     for (size_t i = 0; i < col.size(); ++i) {
       const Entry& p = col[i];
       if (!labelled[p.segment] || p.albedo <= 0.f || brightest < ratio * p.albedo) continue;
-      auto brighter = [&](const Entry& e) { return labelled[e.segment] && e.albedo >= ratio * p.albedo; };
-      const Entry* above = nullptr;
-      const Entry* below = nullptr;
-      for (size_t j = i; j-- > 0 && !above;) {
-        if (brighter(col[j])) above = &col[j];
-      }
-      for (size_t j = i + 1; j < col.size() && !below; ++j) {
-        if (brighter(col[j])) below = &col[j];
-      }
-      if (!above && !below) continue;
-      if (!above || !below) {
+      // The nearest brighter labelled peak from index `from` (exclusive) up (-1) or down (+1).
+      auto next_brighter = [&](size_t from, int dir) -> const Entry* {
+        for (size_t j = from; dir < 0 ? j-- > 0 : ++j < col.size();) {
+          if (labelled[col[j].segment] && col[j].albedo >= ratio * p.albedo) return &col[j];
+        }
+        return nullptr;
+      };
+      const Entry* above = next_brighter(i, -1);
+      const Entry* below = next_brighter(i, +1);
+      double x;  // the peak's id as the brighter lines around it place it
+      if (above && below) {
+        const int la = label[above->segment], lb = label[below->segment];
+        if (lb - la < 2) continue;  // no line fits between them; the order check handles that
+        x = la + (p.v - above->v) / (below->v - above->v) * (lb - la);
+      } else if (above || below) {
         // At the patch's edge (the pot's dark band runs out past the neck's silhouette) only one
         // side has brighter lines: the peak must sit a whole number of their spacings (from the
         // two nearest there) from the nearer one. Within three spacings; further out the
@@ -581,56 +583,39 @@ std::vector<EndCut> DropOffLatticeOnDarkPatches(const std::vector<std::vector<En
         // along a row of the band crossed two sloping lines and was checked only where lines
         // lay on both sides (> 4 mm 0.56 -> 0.07 %); harsh pot, seed 4: 0.83 -> 0.19 %.
         if (!one_sided) continue;
-        const bool up = above != nullptr;
-        const Entry* nearest = up ? above : below;
-        const Entry* beyond = nullptr;
-        const size_t k = static_cast<size_t>(nearest - col.data());
-        if (up) {
-          for (size_t j = k; j-- > 0 && !beyond;) {
-            if (brighter(col[j])) beyond = &col[j];
-          }
-        } else {
-          for (size_t j = k + 1; j < col.size() && !beyond; ++j) {
-            if (brighter(col[j])) beyond = &col[j];
-          }
-        }
+        const int dir = above ? -1 : +1;
+        const Entry* nearest = above ? above : below;
+        const Entry* beyond = next_brighter(static_cast<size_t>(nearest - col.data()), dir);
         if (!beyond) continue;
         const int lines_between = std::abs(label[beyond->segment] - label[nearest->segment]);
         if (lines_between < 1) continue;
         const double steps = std::abs(p.v - nearest->v) / (std::abs(beyond->v - nearest->v) / lines_between);
         if (steps > 3.0) continue;
-        const double x = up ? label[nearest->segment] + steps : label[nearest->segment] - steps;
-        const bool miss = std::abs(x - label[p.segment]) > max_residual;
-        ++checked[p.segment];
-        off[p.segment] += miss;
-        verdicts[p.segment].push_back({u, miss});
+        x = label[nearest->segment] - dir * steps;
+      } else {
         continue;
       }
-      const int la = label[above->segment], lb = label[below->segment];
-      if (lb - la < 2) continue;  // no line fits between them; the order check handles that
-      const double x = la + (p.v - above->v) / (below->v - above->v) * (lb - la);
-      const bool miss = std::abs(x - label[p.segment]) > max_residual;
-      ++checked[p.segment];
-      off[p.segment] += miss;
-      verdicts[p.segment].push_back({u, miss});
+      verdicts[p.segment].push_back({static_cast<int>(u), std::abs(x - label[p.segment]) > max_residual});
     }
   }
-  constexpr int kMinChecked = 3;
+  constexpr size_t kMinChecked = 3;
   std::vector<EndCut> cuts;
   for (size_t s = 0; s < num_segments; ++s) {
-    if (!labelled[s] || checked[s] < kMinChecked) continue;
-    if (2 * off[s] >= checked[s]) {
+    const auto& v = verdicts[s];  // in column order
+    if (!labelled[s] || v.size() < kMinChecked) continue;
+    const size_t misses = static_cast<size_t>(std::count_if(v.begin(), v.end(), [](const auto& c) { return c.second; }));
+    if (2 * misses >= v.size()) {
       labelled[s] = false;
       continue;
     }
     // Passed, but the checked peaks at one end all miss (three or more): the segment runs off
     // its line there, along a row of the patch across the sloping lines (the pot's dark band
-    // at noise seed 5: 13 of 57 peaks, 5-11 mm off). That end is cut off, unlabelled.
+    // at noise seed 5: 13 of 57 peaks, 5-11 mm off). That end is cut off, unlabelled; a passing
+    // peak lies between the two ends, so the segment keeps some.
     if (!cut_ends) continue;
-    const auto& v = verdicts[s];  // in column order
     size_t head = 0, tail = 0;
-    while (head < v.size() && v[head].second) ++head;
-    while (tail < v.size() && v[v.size() - 1 - tail].second) ++tail;
+    while (v[head].second) ++head;
+    while (v[v.size() - 1 - tail].second) ++tail;
     if (head >= kMinChecked) cuts.push_back({static_cast<int>(s), INT32_MIN, v[head - 1].first});
     if (tail >= kMinChecked) cuts.push_back({static_cast<int>(s), v[v.size() - tail].first, INT32_MAX});
   }
@@ -1164,7 +1149,6 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       const auto in_cut = [&](const LinePeak& p) { return p.u >= cut.first_u && p.u <= cut.last_u; };
       std::copy_if(peaks.begin(), peaks.end(), std::back_inserter(piece.peaks), in_cut);
       peaks.erase(std::remove_if(peaks.begin(), peaks.end(), in_cut), peaks.end());
-      if (peaks.empty()) labelled[cut.segment] = 0;
       segments.push_back(std::move(piece));
       label.push_back(INT32_MIN);
       labelled.push_back(0);
