@@ -27,6 +27,7 @@ void LineExtractionOptions::Check() const {
   if (!(rim_valley_ratio >= 0 && rim_valley_ratio < 1)) ThrowUsage("rim valley ratio must be in [0, 1)");
   if (min_shadow_rows < 1 || min_shadow_rows > 256) ThrowUsage("min shadow rows must be 1 to 256");
   if (background_half_window_px < 1 || background_half_window_px > 64) ThrowUsage("background window must be 1 to 64 px");
+  if (!(faint_threshold_ratio >= 0 && faint_threshold_ratio <= 1)) ThrowUsage("faint threshold ratio must be in [0, 1]");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");
   }
@@ -70,6 +71,66 @@ inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = k
   const int v0 = std::max(0, v - half_window), v1 = std::min(s.rows - 1, v + half_window);
   for (int r = v0; r <= v1; ++r) bg = std::min(bg, s.at<float>(r, u));
   return bg;
+}
+
+// Rows of the nearest local minima of column u of s above and below row v, at most reach rows
+// away: the dips that bound a line's profile.
+void DipsAround(const cv::Mat& s, int u, int v, int reach, int* r_up, int* r_down) {
+  int up = v, down = v;
+  while (up > 0 && v - up < reach && s.at<float>(up - 1, u) <= s.at<float>(up, u)) --up;
+  while (down + 1 < s.rows && down - v < reach && s.at<float>(down + 1, u) <= s.at<float>(down, u)) ++down;
+  *r_up = up;
+  *r_down = down;
+}
+
+// A line's profile across it, at the maximum at row v of column u of s, between its dips.
+struct PeakProfile {
+  float v;         // sub-pixel centre
+  float width;     // full width at half height above the higher dip
+  float symmetry;  // shorter half-width over the longer one, about the centre
+};
+PeakProfile MeasurePeak(const cv::Mat& s, int u, int v, int r_up, int r_down, float flat_background) {
+  const float peak = s.at<float>(v, u);
+  const float dip_up = s.at<float>(r_up, u), dip_down = s.at<float>(r_down, u);
+  const float half = std::max(dip_up, dip_down) + 0.5f * (peak - std::max(dip_up, dip_down));
+  int r = v;
+  while (r > r_up && s.at<float>(r - 1, u) > half) --r;
+  const float a0 = s.at<float>(std::max(r - 1, 0), u), b0 = s.at<float>(r, u);
+  const float left = (v - r) + (b0 > a0 ? (b0 - half) / (b0 - a0) : 0.f);
+  r = v;
+  while (r < r_down && s.at<float>(r + 1, u) > half) ++r;
+  const float c0 = s.at<float>(std::min(r + 1, s.rows - 1), u), d0 = s.at<float>(r, u);
+  const float right = (r - v) + (d0 > c0 ? (d0 - half) / (d0 - c0) : 0.f);
+  // Sub-pixel centre: a Gaussian (log-parabola) through the three background-subtracted
+  // samples; exact for a Gaussian line profile, which blur and the 3x3 kernel preserve.
+  // The background under the line is the straight run between the two dips: on a ramp
+  // (shading, or a brighter neighbour line close by) a flat background would pull the
+  // centre toward the brighter side.
+  auto background_at = [&](int row) {
+    return r_down > r_up ? dip_up + (dip_down - dip_up) * static_cast<float>(row - r_up) / (r_down - r_up)
+                         : flat_background;
+  };
+  const float a = std::max(1e-3f, s.at<float>(v - 1, u) - background_at(v - 1)),
+              b = std::max(1e-3f, peak - background_at(v)),
+              c = std::max(1e-3f, s.at<float>(v + 1, u) - background_at(v + 1));
+  // In logs relative to the centre sample: two single-precision logarithms, not three
+  // double ones (they were a tenth of the extraction's instructions).
+  const float la = std::log(a / b), lc = std::log(c / b);
+  const float denom = la + lc;
+  float delta = denom < -1e-6f ? 0.5f * (la - lc) / denom : 0.f;
+  delta = std::clamp(delta, -0.5f, 0.5f);
+  // Half-widths about the sub-pixel centre, not the peak row: a whole line centred
+  // between rows has unequal ones about the row.
+  const float l = left + delta, rr = right - delta;
+  return {static_cast<float>(v + delta), left + right, std::max(0.f, std::min(l, rr)) / std::max({l, rr, 1e-3f})};
+}
+
+// The texture's level in channel ch under a line at row v of column u (its three rows), for the
+// segments' and the labeller's texture-edge tests.
+float TextureUnder(const cv::Mat& texture_bgr, int u, float v, int ch) {
+  const int r = std::clamp(static_cast<int>(std::lround(v)), 1, texture_bgr.rows - 2);
+  return (texture_bgr.at<cv::Vec3b>(r - 1, u)[ch] + texture_bgr.at<cv::Vec3b>(r, u)[ch] +
+          texture_bgr.at<cv::Vec3b>(r + 1, u)[ch]) / 3.0f;
 }
 
 // Vertical local maxima at least min_prominence above the background image. The tests run
@@ -302,6 +363,27 @@ double EstimateThresholdAndNoise(const cv::Mat& s, double* noise_out) {
 }
 }  // namespace
 
+std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end) {
+  std::vector<LinePeak> found;
+  const cv::Mat& s = peaks.unsmoothed;
+  if (s.empty() || u < 0 || u >= s.cols) return found;
+  constexpr int kDipReach = 3;
+  for (int v = std::max(1, row_begin); v < std::min(s.rows - 1, row_end); ++v) {
+    const float peak = s.at<float>(v, u);
+    if (!(peak >= s.at<float>(v - 1, u) && peak > s.at<float>(v + 1, u))) continue;
+    int r_up = v, r_down = v;
+    DipsAround(s, u, v, kDipReach, &r_up, &r_down);
+    const float dip_up = s.at<float>(r_up, u), dip_down = s.at<float>(r_down, u);
+    if (peak - std::max(dip_up, dip_down) < peaks.faint_prominence) continue;
+    const PeakProfile profile = MeasurePeak(s, u, v, r_up, r_down, std::min(dip_up, dip_down));
+    LinePeak candidate{u, profile.v, peak, profile.width};
+    candidate.symmetry = profile.symmetry;
+    if (!peaks.texture_bgr.empty()) candidate.albedo = TextureUnder(peaks.texture_bgr, u, candidate.v, peaks.laser_channel);
+    found.push_back(candidate);
+  }
+  return found;
+}
+
 double EstimatePeakThreshold(const cv::Mat& s) {
   CV_Assert(s.type() == CV_32F);
   return EstimateThresholdAndNoise(s, nullptr);
@@ -360,7 +442,10 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   // The smoothed laser channel s and the smoothed brighter other channel, in bands of rows on
   // all cores. Each band is computed with a halo of rows (the 5x5 albedo blur and the line
   // blur reach that far) that is thrown away, so the result equals one whole-image pass.
-  cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F);
+  // And, for the faint candidates, the laser channel before the Gaussian.
+  const bool faint = options.faint_threshold_ratio > 0;
+  cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F), s_unsmoothed;
+  if (faint) s_unsmoothed.create(laser_bgr.size(), CV_32F);
   const int halo = options.gaussian_kernel_px / 2 + 2;
   const int num_prep_bands = NumRowBands(laser_bgr.rows);
   cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
@@ -392,6 +477,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       cv::GaussianBlur(other, sob, kernel, 0, 0, cv::BORDER_REPLICATE);
       sb.rowRange(r0 - a0, r1 - a0).copyTo(s.rowRange(r0, r1));
       sob.rowRange(r0 - a0, r1 - a0).copyTo(s_other.rowRange(r0, r1));
+      if (faint) laser.rowRange(r0 - a0, r1 - a0).copyTo(s_unsmoothed.rowRange(r0, r1));
     }
   });
 
@@ -448,58 +534,17 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         // with the blobs: their centres are too biased by the neighbours to triangulate.
         const int reach = static_cast<int>(2 * max_width);
         int r_up = v, r_down = v;
-        while (r_up > 0 && v - r_up < reach && s.at<float>(r_up - 1, u) <= s.at<float>(r_up, u)) --r_up;
-        while (r_down + 1 < s.rows && r_down - v < reach && s.at<float>(r_down + 1, u) <= s.at<float>(r_down, u)) ++r_down;
+        DipsAround(s, u, v, reach, &r_up, &r_down);
         const float dip = std::max(s.at<float>(r_up, u), s.at<float>(r_down, u));
         // The dips must be real: the peak stands the threshold above the shallower of them
         // (speckle on a broad blob makes dips of the noise's size, which the threshold is
         // estimated well above).
         if (peak - dip < threshold) return;
-        const float half = dip + 0.5f * (peak - dip);
-        float left = 0.f, right = 0.f;
-        {
-          int r = v;
-          while (r > r_up && s.at<float>(r - 1, u) > half) --r;
-          const float a = s.at<float>(std::max(r - 1, 0), u), b = s.at<float>(r, u);
-          left = (v - r) + (b > a ? (b - half) / (b - a) : 0.f);
-          r = v;
-          while (r < r_down && s.at<float>(r + 1, u) > half) ++r;
-          const float c = s.at<float>(std::min(r + 1, s.rows - 1), u), d = s.at<float>(r, u);
-          right = (r - v) + (d > c ? (d - half) / (d - c) : 0.f);
-        }
-        const float width = left + right;
-        if (width > max_width) return;
-        // Sub-pixel centre: a Gaussian (log-parabola) through the three background-subtracted
-        // samples; exact for a Gaussian line profile, which blur and the 3x3 kernel preserve.
-        // The background under the line is the straight run between the two dips: on a ramp
-        // (shading, or a brighter neighbour line close by) a flat background would pull the
-        // centre toward the brighter side.
-        const float dip_up = s.at<float>(r_up, u), dip_down = s.at<float>(r_down, u);
-        auto background_at = [&](int r) {
-          return r_down > r_up ? dip_up + (dip_down - dip_up) * static_cast<float>(r - r_up) / (r_down - r_up) : bg;
-        };
-        const float a = std::max(1e-3f, up[u] - background_at(v - 1)), b = std::max(1e-3f, peak - background_at(v)),
-                    c = std::max(1e-3f, down[u] - background_at(v + 1));
-        // In logs relative to the centre sample: two single-precision logarithms, not three
-        // double ones (they were a tenth of the extraction's instructions).
-        const float la = std::log(a / b), lc = std::log(c / b);
-        const float denom = la + lc;
-        float delta = denom < -1e-6f ? 0.5f * (la - lc) / denom : 0.f;
-        delta = std::clamp(delta, -0.5f, 0.5f);
-        LinePeak found{u, static_cast<float>(v + delta), peak, width};
-        {
-          // Half-widths about the sub-pixel centre, not the peak row: a whole line centred
-          // between rows has unequal ones about the row.
-          const float l = left + delta, r = right - delta;
-          found.symmetry = std::max(0.f, std::min(l, r)) / std::max({l, r, 1e-3f});
-        }
-        if (normalize) {
-          // The texture's level under the line (its three rows), for the segments' and the
-          // labeller's texture-edge tests.
-          const int r = std::clamp(static_cast<int>(std::lround(found.v)), 1, texture_bgr.rows - 2);
-          found.albedo = (texture_bgr.at<cv::Vec3b>(r - 1, u)[ch] + texture_bgr.at<cv::Vec3b>(r, u)[ch] +
-                          texture_bgr.at<cv::Vec3b>(r + 1, u)[ch]) / 3.0f;
-        }
+        const PeakProfile profile = MeasurePeak(s, u, v, r_up, r_down, bg);
+        if (profile.width > max_width) return;
+        LinePeak found{u, profile.v, peak, profile.width};
+        found.symmetry = profile.symmetry;
+        if (normalize) found.albedo = TextureUnder(texture_bgr, u, found.v, ch);
         out.push_back(found);
       });
     }
@@ -508,6 +553,12 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     for (const LinePeak& p : band) result.columns[p.u].push_back(p);
   }
   // Bands are in row order, so each column is already sorted by v.
+  if (faint) {
+    result.unsmoothed = s_unsmoothed;
+    result.faint_prominence = static_cast<float>(options.faint_threshold_ratio * threshold);
+    if (normalize) result.texture_bgr = texture_bgr;
+    result.laser_channel = ch;
+  }
   if (normalize) {
     MarkGapsBelowPeaks(result, s, texture_bgr, ch, bright, static_cast<float>(noise), options.rim_valley_ratio,
                        options.min_shadow_rows);

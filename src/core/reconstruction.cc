@@ -19,6 +19,7 @@ void ReconstructionOptions::Check() const {
   extraction.Check();
   segments.Check();
   labels.Check();
+  tracking.Check();
   triangulation.Check();
   cleanup.Check();
   holes.Check();
@@ -160,6 +161,10 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.extraction.min_shadow_rows = scale_int(o.extraction.min_shadow_rows);
   o.labels.min_island_length_px = scale_int(o.labels.min_island_length_px);
   o.labels.min_top_line_extent_px = scale_int(o.labels.min_top_line_extent_px);
+  o.tracking.max_offset_px *= k;
+  o.tracking.max_extension_px = scale_int(o.tracking.max_extension_px);
+  o.tracking.min_clearance_px *= k;
+  o.tracking.lookahead_px = scale_int(o.tracking.lookahead_px);
   o.holes.max_gap_px *= k;
   o.cleanup.occlusion_search_px *= k;
   o.cleanup.edge_trim_px *= k;
@@ -195,6 +200,13 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   timer.Run("segments", [&] { result.segments = GroupIntoSegments(result.peaks, options.segments); });
   ReportProgress(progress, 0.35, "label lines");
   timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
+  if (options.tracking.enabled) {
+    ReportProgress(progress, 0.45, "track lines");
+    timer.Run("track lines", [&] {
+      result.num_tracked_peaks = ExtendLabelledLines(result.segments, result.peaks, options.tracking,
+                                                     options.segments.smoothing_half_window);
+    });
+  }
   std::vector<bool> seen(result.labelling.num_lines_in_rig, false);
   for (const Segment& s : result.segments) {
     if (s.line_id >= 0) seen[s.line_id] = true;
@@ -219,6 +231,7 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out << "  \"reference_column\": " << r.labelling.reference_column << ",\n";
   out << "  \"lines_in_rig\": " << r.labelling.num_lines_in_rig << ",\n";
   out << "  \"lines_found\": " << r.num_lines_found << ",\n";
+  out << "  \"peaks_tracked\": " << r.num_tracked_peaks << ",\n";
   out << "  \"samples\": " << r.samples.size() << ",\n";
   out << "  \"samples_removed\": " << r.cleanup.removed.size() << ",\n";
   out << "  \"samples_filled\": " << r.filled.size() << ",\n";

@@ -438,4 +438,197 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   return kept;
 }
 
+// ---------------------------------------------------------------- line tracking (beyond the paper)
+
+void LineTrackingOptions::Check() const {
+  if (!(max_offset_px > 0 && max_offset_px <= 8) || max_extension_px < 0 || max_extension_px > 4096 ||
+      !(max_albedo_ratio == 0 || max_albedo_ratio > 1) || !(min_clearance_px >= 0 && min_clearance_px <= 64) ||
+      lookahead_px < 0 || lookahead_px > 256) {
+    ThrowUsage("line tracking options: offset 0-8 px, extension 0-4096 px, albedo ratio 0 or above 1, "
+               "clearance 0-64 px, lookahead 0-256 px");
+  }
+}
+
+namespace {
+// What occupies a column besides the faint candidates: the peaks of every segment (with the
+// segment's id, kUnlabelled for dropped ones), and every peak of the peak test (those of no
+// segment count for the clearance only).
+constexpr int kUnlabelled = -1;
+struct Occupant {
+  float v;
+  int line_id;
+};
+
+// The segments' peaks by column and band of rows in one array (a counting sort: a vector per
+// column cost as much as the tracking, and the look ahead reads a few rows of eleven columns at
+// every step), plus the lines tracked so far.
+class Occupancy {
+ public:
+  static constexpr int kBandRows = 8;
+  Occupancy(const std::vector<Segment>& segments, const LinePeaks& peaks, int width, int height)
+      : peaks_(peaks), bands_(height / kBandRows + 1), first_(static_cast<size_t>(width) * bands_ + 1, 0), added_(width) {
+    auto each = [&](auto&& fn) {
+      for (const Segment& s : segments) {
+        for (const LinePeak& p : s.peaks) {
+          if (p.u >= 0 && p.u < width) fn(Cell(p.u, p.v), Occupant{p.v, s.line_id >= 0 ? s.line_id : kUnlabelled});
+        }
+      }
+    };
+    each([&](int cell, const Occupant&) { ++first_[cell + 1]; });
+    for (size_t i = 1; i < first_.size(); ++i) first_[i] += first_[i - 1];
+    by_cell_.resize(first_.back());
+    std::vector<int> fill(first_.begin(), first_.end() - 1);
+    each([&](int cell, const Occupant& o) { by_cell_[fill[cell]++] = o; });
+  }
+  // Calls fn for every segment's peak in column u within half_window rows of v.
+  template <typename Fn>
+  void ForEachNear(int u, float v, float half_window, Fn&& fn) const {
+    for (int cell = Cell(u, v - half_window), last = Cell(u, v + half_window); cell <= last; ++cell) {
+      for (int i = first_[cell]; i < first_[cell + 1]; ++i) {
+        if (std::abs(by_cell_[i].v - v) < half_window) fn(by_cell_[i]);
+      }
+    }
+    for (const Occupant& o : added_[u]) {
+      if (std::abs(o.v - v) < half_window) fn(o);
+    }
+  }
+  // Whether any peak, of a segment or of none, lies in column u within half_window rows of v.
+  bool AnyNear(int u, float v, float half_window) const {
+    bool any = false;
+    ForEachNear(u, v, half_window, [&](const Occupant&) { any = true; });
+    if (any || u >= static_cast<int>(peaks_.columns.size())) return any;
+    const auto& column = peaks_.columns[u];  // sorted by row
+    const auto it = std::lower_bound(column.begin(), column.end(), v - half_window,
+                                     [](const LinePeak& p, float row) { return p.v < row; });
+    return it != column.end() && it->v < v + half_window;
+  }
+  bool HasLine(int u, int line_id) const {
+    auto same = [&](const Occupant& o) { return o.line_id == line_id; };
+    return std::any_of(by_cell_.begin() + first_[u * bands_], by_cell_.begin() + first_[(u + 1) * bands_], same) ||
+           std::any_of(added_[u].begin(), added_[u].end(), same);
+  }
+  void Add(int u, float v, int line_id) { added_[u].push_back({v, line_id}); }
+
+ private:
+  int Cell(int u, float v) const {
+    return u * bands_ + std::clamp(static_cast<int>(std::floor(v / kBandRows)), 0, bands_ - 1);
+  }
+  const LinePeaks& peaks_;
+  const int bands_;
+  std::vector<int> first_;  // cell c = u * bands_ + band holds by_cell_[first_[c] .. first_[c + 1])
+  std::vector<Occupant> by_cell_;
+  std::vector<std::vector<Occupant>> added_;  // tracked peaks, by column
+};
+}  // namespace
+
+size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peaks, const LineTrackingOptions& options,
+                           int smoothing_half_window) {
+  options.Check();
+  const int width = peaks.unsmoothed.cols;
+  if (!options.enabled || peaks.unsmoothed.empty() || options.max_extension_px == 0) return 0;
+  Occupancy occupants(segments, peaks, width, peaks.unsmoothed.rows);
+  std::vector<std::vector<float>> taken(width);  // rows of the candidates already tracked
+  const float max_offset = static_cast<float>(options.max_offset_px);
+  const float clearance = static_cast<float>(options.min_clearance_px);
+  // Candidates are found where the course leads only, in rows that also show their neighbours.
+  const int reach = static_cast<int>(std::ceil(max_offset + clearance)) + 1;
+  // The course is the slope over the line's last peaks: as many as the smoothing window spans.
+  const int fit_length = std::max(4, 2 * smoothing_half_window);
+  size_t added = 0;
+  for (Segment& seg : segments) {
+    if (seg.line_id < 0 || static_cast<int>(seg.peaks.size()) < fit_length) continue;
+    for (const int dir : {+1, -1}) {
+      auto from_end = [&](int i) -> const LinePeak& { return dir > 0 ? seg.peaks[seg.peaks.size() - 1 - i] : seg.peaks[i]; };
+      double su = 0, sv = 0, suu = 0, suv = 0, albedo = 0;
+      for (int i = 0; i < fit_length; ++i) {
+        const LinePeak& p = from_end(i);
+        su += p.u;
+        sv += p.v;
+        suu += static_cast<double>(p.u) * p.u;
+        suv += static_cast<double>(p.u) * p.v;
+        albedo += p.albedo;
+      }
+      albedo /= fit_length;
+      const double det = fit_length * suu - su * su;
+      double slope = det > 0 ? (fit_length * suv - su * sv) / det : 0.0;  // rows per column
+      float v = from_end(0).v;
+      int u = from_end(0).u;
+      std::vector<LinePeak> extension;
+      for (int step = 0; step < options.max_extension_px; ++step) {
+        u += dir;
+        if (u < 0 || u >= width) break;
+        const float predicted = v + static_cast<float>(slope * dir);
+        const int row = static_cast<int>(std::lround(predicted));
+        const std::vector<LinePeak> candidates = FaintCandidates(peaks, u, row - reach, row + reach + 1);
+        int best = -1;
+        float best_offset = max_offset;
+        for (size_t j = 0; j < candidates.size(); ++j) {
+          const float offset = std::abs(candidates[j].v - predicted);
+          const bool is_taken = std::any_of(taken[u].begin(), taken[u].end(),
+                                            [&](float t) { return std::abs(t - candidates[j].v) < 0.5f; });
+          if (!is_taken && offset < best_offset) {
+            best_offset = offset;
+            best = static_cast<int>(j);
+          }
+        }
+        if (best < 0) break;
+        const LinePeak& next = candidates[best];
+        // Crowded: another candidate or peak close by, or this line already in the column.
+        bool doubtful = false;
+        for (size_t j = 0; j < candidates.size() && !doubtful; ++j) {
+          doubtful = static_cast<int>(j) != best && std::abs(candidates[j].v - next.v) < clearance;
+        }
+        doubtful = doubtful || occupants.AnyNear(u, next.v, clearance) || occupants.HasLine(u, seg.line_id);
+        // A silhouette: the texture steps.
+        if (options.max_albedo_ratio > 0 && albedo > 0 && next.albedo > 0 &&
+            (next.albedo > options.max_albedo_ratio * albedo || albedo > options.max_albedo_ratio * next.albedo)) {
+          doubtful = true;
+        }
+        // A junction ahead: another line on this course, or this one at another row.
+        for (int d = 1; d <= options.lookahead_px && !doubtful; ++d) {
+          const int ua = u + d * dir;
+          if (ua < 0 || ua >= width) break;
+          const float ahead = next.v + static_cast<float>(slope * d * dir);
+          occupants.ForEachNear(ua, ahead, std::max(2 * max_offset, 2 * clearance), [&](const Occupant& o) {
+            const float off = std::abs(o.v - ahead);
+            if ((o.line_id != seg.line_id && off < 2 * max_offset) ||
+                (o.line_id == seg.line_id && off >= 1.5f * max_offset && off < 2 * clearance)) {
+              doubtful = true;
+            }
+          });
+        }
+        if (doubtful) break;
+        taken[u].push_back(next.v);
+        extension.push_back(next);
+        extension.back().tracked = true;
+        // The course follows the line as it bends (a limb curves), slowly against the noise.
+        slope = 0.7 * slope + 0.3 * (next.v - v) * dir;
+        v = next.v;
+      }
+      if (extension.empty()) continue;
+      added += extension.size();
+      const size_t n_before = seg.peaks.size();
+      if (dir > 0) {
+        seg.peaks.insert(seg.peaks.end(), extension.begin(), extension.end());
+      } else {
+        seg.peaks.insert(seg.peaks.begin(), extension.rbegin(), extension.rend());
+      }
+      // The tracked centres smoothed like the rest of the line (over the tracked end and the
+      // window before it); the line's own peaks keep theirs.
+      const size_t n_end = std::min(seg.peaks.size(), extension.size() + static_cast<size_t>(smoothing_half_window));
+      const size_t end_first = dir > 0 ? seg.peaks.size() - n_end : 0;
+      Segment smoothed;
+      smoothed.peaks.assign(seg.peaks.begin() + end_first, seg.peaks.begin() + end_first + n_end);
+      SmoothAlongSegment(smoothed, smoothing_half_window);
+      for (size_t i = 0; i < extension.size(); ++i) {
+        const size_t j = dir > 0 ? n_before + i : i;
+        seg.peaks[j].v = smoothed.peaks[j - end_first].v;
+        // Lines tracked later see this one where it now runs.
+        occupants.Add(seg.peaks[j].u, seg.peaks[j].v, seg.line_id);
+      }
+    }
+  }
+  return added;
+}
+
 }  // namespace lasersnap

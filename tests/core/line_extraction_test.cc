@@ -186,6 +186,39 @@ TEST(LineExtraction, SqueezedLinesOnABrightRampAreFoundAndMergedOnesRejected) {
   EXPECT_LT(merged_peaks, 0.02 * merged.size() * 310);
 }
 
+// Lines 3.4 px apart (a limb's crowded rim): the 3-pixel Gaussian leaves them too shallow a
+// dip for the peak test, while the unsmoothed channel shows each; those faint candidates are
+// what line tracking follows.
+TEST(LineExtraction, FaintCandidatesResolveLinesTheGaussianMerges) {
+  std::vector<double> crowded;
+  for (double v = 80.3; v < 120; v += 3.4) crowded.push_back(v);
+  const cv::Mat img = DrawLines(crowded, 0.0, 60, 10, 0.0);
+  LineExtractionOptions options;
+  options.threshold = 20.0;
+  const LinePeaks peaks = ExtractLinePeaks(img, options);
+  ASSERT_EQ(peaks.unsmoothed.size(), img.size());
+  size_t strong = 0, faint = 0;
+  double sum2 = 0;
+  for (int u = 5; u < img.cols - 5; ++u) {
+    strong += peaks.columns[u].size();
+    for (const LinePeak& p : FaintCandidates(peaks, u, 0, img.rows)) {
+      double nearest = 1e9;
+      for (double r : crowded) nearest = std::abs(p.v - r) < std::abs(nearest) ? p.v - r : nearest;
+      ASSERT_LT(std::abs(nearest), 0.5) << "u " << u << " v " << p.v;
+      sum2 += nearest * nearest;
+      ++faint;
+    }
+  }
+  const size_t expected = crowded.size() * (img.cols - 10);
+  EXPECT_LT(strong, 0.3 * expected);
+  EXPECT_GT(faint, 0.98 * expected);
+  EXPECT_LT(std::sqrt(sum2 / faint), 0.15);
+  options.faint_threshold_ratio = 0.0;
+  const LinePeaks without = ExtractLinePeaks(img, options);
+  EXPECT_TRUE(without.unsmoothed.empty());
+  EXPECT_TRUE(FaintCandidates(without, 160, 0, img.rows).empty());
+}
+
 // A broad blob with speckle on it has shallow dips near its top; they must not make it a line.
 TEST(LineExtraction, SpeckledBroadBlobIsRejected) {
   cv::Mat img = DrawLines({50}, 0.0, 180, 10, 0.0);
@@ -523,6 +556,116 @@ TEST(Segments, SmoothingIsTheLocalQuadraticFit) {
     worst = std::max(worst, std::abs(coef.at<double>(0) - segs[0].peaks[i].v));
   }
   EXPECT_LT(worst, 1e-3);
+}
+
+// Line tracking on a hand-made column set: line 5 ends at u = 100 and fades into faint
+// candidates on its course (v = 100 + 0.1 (u - 50)); another labelled line meets that course at
+// u = 160. The tracker follows the candidates and stops a lookahead short of the junction.
+struct TrackingCase {
+  LinePeaks peaks;
+  std::vector<Segment> segments;
+  // Draws a faint line (peak 40 above a dark background, sigma 0.8 px) into the unsmoothed
+  // channel over columns [u0, u1), centred at course(u) + offset.
+  template <typename Course>
+  void DrawFaint(int u0, int u1, Course course, float offset = 0.f) {
+    for (int u = u0; u < u1; ++u) {
+      for (int v = 0; v < peaks.unsmoothed.rows; ++v) {
+        const float d = (v - course(u) - offset) / 0.8f;
+        peaks.unsmoothed.at<float>(v, u) += 40.f * std::exp(-0.5f * d * d);
+      }
+    }
+  }
+};
+float Course(int u) { return 100.f + 0.1f * (u - 50); }
+TrackingCase FadingLine(int junction_u, float other_line_offset_px) {
+  TrackingCase c;
+  c.peaks.image_size = cv::Size(300, 240);
+  c.peaks.columns.assign(300, {});
+  c.peaks.unsmoothed = cv::Mat::zeros(240, 300, CV_32F);
+  c.peaks.faint_prominence = 10.f;
+  c.peaks.texture_bgr = cv::Mat(240, 300, CV_8UC3, cv::Scalar(120, 120, 120));
+  Segment line;
+  line.line_id = 5;
+  for (int u = 50; u <= 100; ++u) {
+    LinePeak p{u, Course(u), 150.f, 3.f};
+    p.albedo = 120.f;
+    line.peaks.push_back(p);
+    c.peaks.columns[u].push_back(p);
+  }
+  c.DrawFaint(101, std::min(junction_u, 250), Course);
+  Segment other;
+  other.line_id = 9;
+  for (int u = junction_u; u < std::min(junction_u + 40, 300); ++u) {
+    LinePeak p{u, Course(u) + other_line_offset_px, 150.f, 3.f};
+    p.albedo = 120.f;
+    other.peaks.push_back(p);
+    c.peaks.columns[u].push_back(p);
+  }
+  c.segments = {line, other};
+  return c;
+}
+
+TEST(Segments, TrackingFollowsAFadingLineAndStopsShortOfAJunction) {
+  LineTrackingOptions options;  // the defaults at 640 px
+  TrackingCase c = FadingLine(160, 0.5f);
+  const size_t added = ExtendLabelledLines(c.segments, c.peaks, options, 4);
+  const Segment& line = c.segments[0];
+  EXPECT_EQ(added, line.peaks.size() - 51);
+  EXPECT_EQ(line.line_id, 5);
+  // Up to the lookahead before the junction (u 160 - 11), not into it.
+  EXPECT_EQ(line.peaks.back().u, 160 - options.lookahead_px - 1);
+  for (size_t i = 0; i < line.peaks.size(); ++i) {
+    const LinePeak& p = line.peaks[i];
+    EXPECT_EQ(p.tracked, p.u > 100) << p.u;
+    EXPECT_NEAR(p.v, Course(p.u), 0.05f) << p.u;
+    EXPECT_NEAR(p.albedo, 120.f, 1e-3f) << p.u;
+  }
+  // The other line, tracked after it, sees the tracked line ahead on its course and stays.
+  EXPECT_EQ(c.segments[1].peaks.front().u, 160);
+  EXPECT_EQ(c.segments[1].peaks.size(), 40u);
+}
+
+TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
+  LineTrackingOptions options;
+  {
+    // The same line continued by a segment of its own id at another row (a step onto a nearer
+    // surface): stop a lookahead short of it.
+    TrackingCase c = FadingLine(160, 5.f);
+    c.segments[1].line_id = 5;
+    ExtendLabelledLines(c.segments, c.peaks, options, 4);
+    EXPECT_EQ(c.segments[0].peaks.back().u, 160 - options.lookahead_px - 1);
+  }
+  {
+    // A second candidate 3 px away from u = 120 on: crowded, stop there.
+    TrackingCase c = FadingLine(255, 0.f);
+    c.DrawFaint(120, 250, Course, 3.f);
+    ExtendLabelledLines(c.segments, c.peaks, options, 4);
+    EXPECT_EQ(c.segments[0].peaks.back().u, 119);
+  }
+  {
+    // The texture under the candidates darkens by 1.3x from u = 130 on: a silhouette.
+    TrackingCase c = FadingLine(255, 0.f);
+    c.peaks.texture_bgr.colRange(130, 300).setTo(cv::Scalar(92, 92, 92));  // 120 / 1.3
+    ExtendLabelledLines(c.segments, c.peaks, options, 4);
+    EXPECT_EQ(c.segments[0].peaks.back().u, 129);
+  }
+  {
+    // Off the course by more than max_offset_px from u = 140 on (a kink of 2 px).
+    TrackingCase c = FadingLine(140, 0.f);
+    c.segments[1].peaks.clear();  // no other line: only the faint one, 2 px lower from u 140 on
+    c.DrawFaint(140, 250, Course, 2.f);
+    ExtendLabelledLines(c.segments, c.peaks, options, 4);
+    EXPECT_EQ(c.segments[0].peaks.back().u, 139);
+  }
+  {
+    // Unlabelled segments are not tracked; tracking off adds nothing.
+    TrackingCase c = FadingLine(255, 0.f);
+    c.segments[0].line_id = -1;
+    EXPECT_EQ(ExtendLabelledLines(c.segments, c.peaks, options, 4), 0u);
+    TrackingCase d = FadingLine(255, 0.f);
+    options.enabled = false;
+    EXPECT_EQ(ExtendLabelledLines(d.segments, d.peaks, options, 4), 0u);
+  }
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // Issue 3's acceptance numbers, measured with the virtual rig against its analytic ground truth:
 // every scene under clean, realistic and harsh imaging, reconstructed by the whole pipeline.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -108,7 +109,8 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 // issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), at other
 // noise seeds fragments at a cheek's outer rim sit a line or two off, and under harsh imaging
 // the chin and nose do; on sphere and pot, coverage stops short of the grazing rims, where the
-// lines squeeze closer than the 3-pixel Gaussian resolves.
+// lines squeeze closer than the 3-pixel Gaussian resolves (line tracking follows them into the
+// unsmoothed channel down to 4 px apart; 6 % of the ball's area has them closer still).
 struct Bounds {
   double rms_mm, over_4mm, coverage, ids_right;
   bool meets_issue_target;
@@ -117,23 +119,23 @@ struct Bounds {
 const std::map<std::string, Bounds>& ExpectedBounds() {
   static const std::map<std::string, Bounds> bounds = {
       // clean: RMS <= 0.1 mm, no vertex off by more than 4 mm
-      {"sphere/clean", {0.1, 0.0, 0.90, 0.999, true}},
+      {"sphere/clean", {0.1, 0.0, 0.935, 0.999, true}},
       {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
       {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
-      {"pot/clean", {0.1, 0.0, 0.92, 0.999, true}},
-      {"head/clean", {0.1, 0.0, 0.89, 0.999, true}},
+      {"pot/clean", {0.1, 0.0, 0.95, 0.999, true}},
+      {"head/clean", {0.1, 0.0, 0.90, 0.999, true}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
-      {"sphere/realistic", {0.4, 0.002, 0.86, 0.995, false}},
-      {"pot/realistic", {0.4, 0.002, 0.92, 0.995, false}},
-      {"head/realistic", {0.4, 0.002, 0.88, 0.995, false}},  // short on coverage only
+      {"sphere/realistic", {0.4, 0.002, 0.88, 0.995, false}},
+      {"pot/realistic", {0.4, 0.002, 0.925, 0.995, false}},
+      {"head/realistic", {0.4, 0.002, 0.90, 0.995, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
-      {"tilted-plane/harsh", {1.0, 0.01, 0.93, 0.99, true}},
-      {"sphere/harsh", {1.0, 0.01, 0.60, 0.98, true}},
-      {"head/harsh", {1.0, 0.13, 0.61, 0.88, false}},
-      {"pot/harsh", {1.0, 0.01, 0.50, 0.995, true}},
+      {"tilted-plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
+      {"sphere/harsh", {1.0, 0.01, 0.62, 0.98, true}},
+      {"head/harsh", {1.0, 0.13, 0.62, 0.88, false}},
+      {"pot/harsh", {1.0, 0.01, 0.54, 0.995, true}},
   };
   return bounds;
 }
@@ -463,6 +465,40 @@ TEST(Reconstruction, APatchSegmentsEndThatRunsOffItsLineIsCutOff) {
   }
 }
 
+// Line tracking: at the ball's rim the lines fade and crowd (3-5 px apart), and the peak test
+// loses them after the 3-pixel Gaussian; the unsmoothed channel still shows them apart, and the
+// labelled lines are followed into it. Realistic imaging, noise seed 1 (measured: coverage
+// 87.4 -> 88.4 %, > 4 mm 0 -> 0 %; the head 89.0 -> 90.2 %, 0.10 -> 0.10 %). Labels never change:
+// the lines' ids are those of the segments they extend.
+TEST(Reconstruction, TrackingFollowsLabelledLinesWhereTheyFade) {
+  for (const std::string name : {"sphere", "head"}) {
+    const auto scene = sim::MakeScene(name);
+    const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
+    ReconstructionOptions off;
+    off.tracking.enabled = false;
+    const ReconstructionResult r_off = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
+    const ReconstructionResult r_on = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const double cov_off = sim::MeshCoverage(r_off.mesh, shot, shot.rig), cov_on = sim::MeshCoverage(r_on.mesh, shot, shot.rig);
+    const double over_off = sim::EvaluatePointsAgainstScene(r_off.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
+    const double over_on = sim::EvaluatePointsAgainstScene(r_on.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
+    std::printf("%s realistic: %zu peaks tracked, coverage %.2f -> %.2f %%, > 4 mm %.3f -> %.3f %%\n", name.c_str(),
+                r_on.num_tracked_peaks, 100 * cov_off, 100 * cov_on, 100 * over_off, 100 * over_on);
+    EXPECT_EQ(r_off.num_tracked_peaks, 0u) << name;
+    EXPECT_GT(r_on.num_tracked_peaks, 300u) << name;
+    EXPECT_GT(cov_on, cov_off + 0.007) << name;
+    EXPECT_LE(over_on, over_off + 0.0002) << name;
+    // The same segments with the same ids; only their ends grow, by tracked peaks.
+    ASSERT_EQ(r_on.segments.size(), r_off.segments.size()) << name;
+    for (size_t i = 0; i < r_on.segments.size(); ++i) {
+      const Segment &a = r_off.segments[i], &b = r_on.segments[i];
+      ASSERT_EQ(a.line_id, b.line_id) << name << " segment " << i;
+      ASSERT_GE(b.peaks.size(), a.peaks.size());
+      const size_t tracked = std::count_if(b.peaks.begin(), b.peaks.end(), [](const LinePeak& p) { return p.tracked; });
+      ASSERT_EQ(b.peaks.size() - a.peaks.size(), tracked) << name << " segment " << i;
+    }
+  }
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges (measured: 90.7 % covered open, 95.6 % filled).
@@ -509,11 +545,12 @@ TEST(Reconstruction, ReportHasEveryStage) {
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
   const std::string json = ReconstructionReportJson(r);
   for (const char* key : {"\"peaks\"", "\"segments\"", "\"samples\"", "\"samples_removed\"", "\"vertices\"",
-                          "\"triangles\"", "\"extract lines\"", "\"label\"", "\"triangulate\"",
+                          "\"triangles\"", "\"peaks_tracked\"", "\"extract lines\"", "\"label\"",
+                          "\"track lines\"", "\"triangulate\"",
                           "\"remove outliers\"", "\"fill holes\"", "\"mesh\"", "\"total\""}) {
     EXPECT_NE(json.find(key), std::string::npos) << key;
   }
-  EXPECT_EQ(r.stage_ms.size(), 7u);
+  EXPECT_EQ(r.stage_ms.size(), 8u);
 }
 
 }  // namespace
@@ -588,7 +625,7 @@ TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
 
 TEST(Reconstruction, SphereAt1600MeetsTheRealisticTargets) {
   // At 640 px the sphere's lower rim squeezes its lines 3-4 px apart, past what the 3-px
-  // Gaussian resolves (coverage 87.7 %); at 1600 px they are 7-10 px apart.
+  // Gaussian resolves (coverage about 88 %); at 1600 px they are 7-10 px apart.
   const Metrics m = MeasureAtWidth("sphere", "realistic", 1600);
   EXPECT_LE(m.rms_mm, 0.4);
   EXPECT_LE(m.over_4mm, 0.002);

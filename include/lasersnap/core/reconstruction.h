@@ -42,6 +42,10 @@ struct LineExtractionOptions {
   double rim_valley_ratio = 0.98;
   // Rows of a laser shadow between the two lines' tails, at least (scaled with the photo).
   int min_shadow_rows = 6;
+  // Beyond the paper: faint candidates for line tracking (FaintCandidates), in the albedo-
+  // normalised laser channel without the 3-pixel Gaussian (which merges lines 3-4 px apart at a
+  // limb), at this share of the peak threshold. 0 = none.
+  double faint_threshold_ratio = 0.5;
   void Check() const;  // throws Error(kUsage) for nonsense values
 };
 
@@ -69,6 +73,8 @@ struct LinePeak {
   // The shorter half-width at half maximum over the longer, about the sub-pixel centre:
   // 1 for a whole line, low for one cut by an occlusion edge or leaning on a neighbour.
   float symmetry = 1.f;
+  // A faint candidate that line tracking appended to a labelled segment (ExtendLabelledLines).
+  bool tracked = false;
 };
 
 struct LinePeaks {
@@ -76,6 +82,14 @@ struct LinePeaks {
   double threshold_used = 0.0;
   // peaks[u] holds the peaks of column u sorted by v (top first).
   std::vector<std::vector<LinePeak>> columns;
+  // For line tracking (ExtendLabelledLines, FaintCandidates): the albedo-normalised laser
+  // channel before the 3-pixel Gaussian (CV_32F; empty when LineExtractionOptions::
+  // faint_threshold_ratio is 0), the prominence a faint candidate needs in it, and the texture
+  // photo (shared, not copied; may be empty) with the laser channel's index.
+  cv::Mat unsmoothed;
+  float faint_prominence = 0.f;
+  cv::Mat texture_bgr;
+  int laser_channel = 2;
   size_t Count() const;
 };
 
@@ -83,6 +97,14 @@ struct LinePeaks {
 // photo (same size, or empty) is used for albedo normalisation when the options ask for it.
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
                            const cv::Mat& texture_bgr = cv::Mat());
+
+// Beyond the paper: the faint candidates of column u between rows [row_begin, row_end), top
+// first. The 3-pixel Gaussian merges lines 3-4 px apart into one profile, which the peak test
+// rejects; at a limb, where the lines crowd and fade, the unsmoothed channel still shows them
+// apart. Maxima of peaks.unsmoothed standing peaks.faint_prominence above both dips within
+// 3 rows, with centre, width, symmetry and albedo measured as for the peaks. Noise passes too:
+// only a labelled line's course picks one (ExtendLabelledLines). Empty without peaks.unsmoothed.
+std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end);
 
 // Estimates the peak threshold from the laser channel (the paper wishes for it, 4.1).
 double EstimatePeakThreshold(const cv::Mat& laser_channel_smoothed);
@@ -132,6 +154,32 @@ struct SegmentOptions {
 };
 
 std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options);
+
+// Beyond the paper: line tracking. After labelling, a labelled line is followed past its ends
+// through the faint candidates, as long as the next one lies on its course (its slope over its
+// last peaks) and nothing makes the continuation doubtful. Where a line fades at a limb or a
+// grazing flank this gains the rim of the surface; labelling is not changed.
+struct LineTrackingOptions {
+  bool enabled = true;
+  double max_offset_px = 1.0;    // from the course extrapolated one column on
+  int max_extension_px = 60;     // columns added at one end, at most
+  // Stop where the texture under the candidate differs from that under the line's last peaks by
+  // this factor (a silhouette: the next surface's line meets the far one at the same row).
+  double max_albedo_ratio = 1.15;
+  // Stop where another candidate or peak lies this close in the column: crowded lines pull each
+  // other's centres (at 3 px the extension's error on the clean head was 0.6 mm RMS).
+  double min_clearance_px = 4.0;
+  // Stop where, within this many columns ahead on the course, a peak of another line lies (a
+  // junction at an occlusion edge) or one of the same line at another row (a step onto a nearer
+  // surface).
+  int lookahead_px = 11;
+  void Check() const;
+};
+// Appends faint candidates (FaintCandidates) to the ends of labelled segments; returns how
+// many. Segments keep their order and ids; tracked peaks are marked LinePeak::tracked and
+// smoothed along their line with smoothing_half_window (SegmentOptions).
+size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peaks,
+                           const LineTrackingOptions& options, int smoothing_half_window);
 
 struct LabelOptions {
   // Segments the labeller cannot place with confidence are dropped, not guessed.
@@ -312,6 +360,7 @@ struct ReconstructionOptions {
   LineExtractionOptions extraction;
   SegmentOptions segments;
   LabelOptions labels;
+  LineTrackingOptions tracking;
   TriangulationOptions triangulation;
   CleanupOptions cleanup;
   HoleFillOptions holes;
@@ -329,6 +378,7 @@ struct ReconstructionResult {
   Mesh mesh;
   std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
   int num_lines_found = 0;
+  size_t num_tracked_peaks = 0;  // faint candidates line tracking added to labelled segments
 };
 
 // The options with every pixel-valued setting multiplied by image_width / 640 (at least 1), and
