@@ -33,6 +33,8 @@ int RunReconstruct(int argc, char** argv) {
       .Option("rig", "RIG.yml", "rig file with intrinsics and elevation angles", true)
       .Option("output", "MESH", "output mesh: .obj (+ .mtl + texture), .ply or .stl", true)
       .Flag("no-fill-holes", "do not interpolate gaps of the lines (keep real holes open)")
+      .Flag("no-line-tracking", "do not follow labelled lines past their ends where they fade "
+            "(at a limb or a grazing flank)")
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
               "default: estimated from the photo")
       .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
@@ -54,6 +56,7 @@ int RunReconstruct(int argc, char** argv) {
   options.extraction.laser_channel = ParseChannel(args.Get("laser-channel"));
   if (args.Has("threshold")) options.extraction.threshold = args.GetDouble("threshold");
   options.holes.enabled = !args.Has("no-fill-holes");
+  options.tracking.enabled = !args.Has("no-line-tracking");
   options.holes.max_gap_px = args.GetDouble("max-gap");
   options.triangulation.sample_step_px = args.Get("sample-step") == "auto" ? 0 : args.GetInt("sample-step");
   if (args.Get("sample-step") != "auto" && options.triangulation.sample_step_px < 1) {

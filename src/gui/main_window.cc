@@ -841,18 +841,20 @@ void MainWindow::UpdateSummary() {
          "<tr><td>Peaks</td><td align=right>%3</td></tr>"
          "<tr><td>Segments labelled</td><td align=right>%4 (dropped %5)</td></tr>"
          "<tr><td>Reference column</td><td align=right>u = %6</td></tr>"
-         "<tr><td>3D samples</td><td align=right>%7</td></tr>"
-         "<tr><td>Outliers removed</td><td align=right>%8</td></tr>"
-         "<tr><td>Gap samples filled</td><td align=right>%9</td></tr>"
-         "<tr><td>Mesh vertices</td><td align=right>%10</td></tr>"
-         "<tr><td>Mesh triangles</td><td align=right><b>%11</b></td></tr>"
-         "</table><p><b>Timings</b> (%12 ms)</p><table cellspacing=1>%13</table>")
+         "<tr><td>Peaks tracked</td><td align=right>%7</td></tr>"
+         "<tr><td>3D samples</td><td align=right>%8</td></tr>"
+         "<tr><td>Outliers removed</td><td align=right>%9</td></tr>"
+         "<tr><td>Gap samples filled</td><td align=right>%10</td></tr>"
+         "<tr><td>Mesh vertices</td><td align=right>%11</td></tr>"
+         "<tr><td>Mesh triangles</td><td align=right><b>%12</b></td></tr>"
+         "</table><p><b>Timings</b> (%13 ms)</p><table cellspacing=1>%14</table>")
           .arg(r.num_lines_found)
           .arg(r.labelling.num_lines_in_rig)
           .arg(r.peaks.Count())
           .arg(r.labelling.num_labelled_segments)
           .arg(r.labelling.num_dropped_segments)
           .arg(r.labelling.reference_column)
+          .arg(r.num_tracked_peaks)
           .arg(r.samples.size())
           .arg(r.cleanup.removed.size())
           .arg(r.filled.size())

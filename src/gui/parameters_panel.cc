@@ -55,6 +55,12 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
   fill_holes_->setChecked(true);
   fill_holes_->setToolTip(tr("Bridge gaps of each line in 3D (section 4.3.1)"));
   sf->addRow(fill_holes_);
+  track_lines_ = new QCheckBox(tr("Follow lines where they fade"), surface);
+  track_lines_->setObjectName(QStringLiteral("trackLines"));
+  track_lines_->setChecked(true);
+  track_lines_->setToolTip(tr("Trace each labelled line past its ends in the unsmoothed photo, where it "
+                              "fades and crowds at a limb or a grazing flank (ids unchanged)"));
+  sf->addRow(track_lines_);
   sampling_step_ = new QSpinBox(surface);
   sampling_step_->setObjectName(QStringLiteral("samplingStep"));
   sampling_step_->setRange(0, 100);
@@ -98,6 +104,8 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
           [changed](double) { changed(JobKind::kFull); });
   connect(fill_holes_, &QCheckBox::toggled, this,
           [changed](bool) { changed(JobKind::kFromLabels); });
+  // Tracking extends the labelled segments themselves: the run starts over.
+  connect(track_lines_, &QCheckBox::toggled, this, [changed](bool) { changed(JobKind::kFull); });
   connect(sampling_step_, qOverload<int>(&QSpinBox::valueChanged), this,
           [changed](int) { changed(JobKind::kFromLabels); });
   connect(reconstruct_, &QPushButton::clicked, this, &ParametersPanel::reconstructRequested);
@@ -111,6 +119,7 @@ void ParametersPanel::ApplyTo(ReconstructionOptions& options) const {
     options.extraction.threshold = threshold_->value();
   }
   options.holes.enabled = fill_holes_->isChecked();
+  options.tracking.enabled = track_lines_->isChecked();
   options.triangulation.sample_step_px = sampling_step_->value();
 }
 
@@ -122,6 +131,7 @@ void ParametersPanel::SetFrom(const ReconstructionOptions& options) {
   if (options.extraction.threshold) threshold_->setValue(*options.extraction.threshold);
   threshold_->setEnabled(!auto_threshold_->isChecked());
   fill_holes_->setChecked(options.holes.enabled);
+  track_lines_->setChecked(options.tracking.enabled);
   sampling_step_->setValue(options.triangulation.sample_step_px);
   updating_ = false;
 }

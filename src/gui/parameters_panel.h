@@ -39,6 +39,7 @@ class ParametersPanel : public QWidget {
   QDoubleSpinBox* threshold_box() const { return threshold_; }
   QComboBox* channel_box() const { return channel_; }
   QCheckBox* fill_holes_box() const { return fill_holes_; }
+  QCheckBox* track_lines_box() const { return track_lines_; }
   QSpinBox* sampling_step_box() const { return sampling_step_; }
   QPushButton* reconstruct_button() const { return reconstruct_; }
 
@@ -53,6 +54,7 @@ class ParametersPanel : public QWidget {
   QDoubleSpinBox* threshold_ = nullptr;
   QLabel* threshold_used_ = nullptr;
   QCheckBox* fill_holes_ = nullptr;
+  QCheckBox* track_lines_ = nullptr;
   QSpinBox* sampling_step_ = nullptr;
   QCheckBox* auto_update_ = nullptr;
   QPushButton* reconstruct_ = nullptr;

@@ -20,6 +20,7 @@ struct Fixture {
   cv::Mat laser, texture;
   std::vector<uchar> laser_jpeg, texture_jpeg;
   ReconstructionResult result;  // of a full run, input to the single-stage benchmarks
+  std::vector<Segment> labelled;  // the segments as labelling left them, before line tracking
 };
 
 const Fixture& Get(int width) {
@@ -36,6 +37,9 @@ const Fixture& Get(int width) {
     f->laser = shot.laser_bgr;
     f->texture = shot.texture_bgr;
     f->result = Reconstruct(f->laser, f->texture, f->rig, ReconstructionOptions{});
+    ReconstructionOptions untracked;
+    untracked.tracking.enabled = false;
+    f->labelled = Reconstruct(f->laser, f->texture, f->rig, untracked).segments;
   }
   return *f;
 }
@@ -74,6 +78,17 @@ void BM_Label(benchmark::State& state) {
   }
 }
 
+void BM_TrackLines(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  const ReconstructionOptions o = ScaledToImage(ReconstructionOptions{}, f.rig.camera.image_width);
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::vector<Segment> segments = f.labelled;
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(ExtendLabelledLines(segments, f.result.peaks, o.tracking, o.segments.smoothing_half_window));
+  }
+}
+
 void BM_Triangulate(benchmark::State& state) {
   const Fixture& f = Get(static_cast<int>(state.range(0)));
   for (auto _ : state) benchmark::DoNotOptimize(TriangulateSegments(f.result.segments, f.rig, TriangulationOptions{}));
@@ -102,6 +117,7 @@ BENCHMARK(BM_Whole) LASERSNAP_SIZES;
 BENCHMARK(BM_ExtractLines) LASERSNAP_SIZES;
 BENCHMARK(BM_Segments) LASERSNAP_SIZES;
 BENCHMARK(BM_Label) LASERSNAP_SIZES;
+BENCHMARK(BM_TrackLines) LASERSNAP_SIZES;
 BENCHMARK(BM_Triangulate) LASERSNAP_SIZES;
 BENCHMARK(BM_RemoveOutliers) LASERSNAP_SIZES;
 BENCHMARK(BM_FillHoles) LASERSNAP_SIZES;

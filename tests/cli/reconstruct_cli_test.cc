@@ -63,6 +63,20 @@ TEST_F(ReconstructCli, NoFillHolesGivesFewerVertices) {
   EXPECT_LT(ReadPly(dir_->path() / "open.ply").NumVertices(), ReadPly(dir_->path() / "filled.ply").NumVertices());
 }
 
+TEST_F(ReconstructCli, NoLineTrackingTracksNothing) {
+  auto tracked = [&](const std::string& flags, const std::string& name) {
+    EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + flags + " --json-report " + P(name + ".json") + " --output " +
+                           P(name + ".ply")).exit_code, 0);
+    const std::string json = test::ReadWholeFile(dir_->path() / (name + ".json"));
+    const size_t at = json.find("\"peaks_tracked\": ");
+    EXPECT_NE(at, std::string::npos) << json;
+    return at == std::string::npos ? -1L : std::stol(json.substr(at + 17));
+  };
+  EXPECT_GT(tracked("", "tracked"), 0L);
+  EXPECT_EQ(tracked(" --no-line-tracking", "untracked"), 0L);
+  EXPECT_LT(ReadPly(dir_->path() / "untracked.ply").NumVertices(), ReadPly(dir_->path() / "tracked.ply").NumVertices());
+}
+
 TEST_F(ReconstructCli, UsageErrorsExitTwo) {
   EXPECT_EQ(RunLasersnap("reconstruct --laser x.png").exit_code, 2);
   EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.xyz")).exit_code, 2);
@@ -71,7 +85,8 @@ TEST_F(ReconstructCli, UsageErrorsExitTwo) {
   EXPECT_EQ(RunLasersnap("frobnicate").exit_code, 2);
   const auto help = RunLasersnap("reconstruct --help");
   EXPECT_EQ(help.exit_code, 0);
-  for (const char* opt : {"--laser", "--texture", "--rig", "--output", "--no-fill-holes", "--threshold", "--json-report"}) {
+  for (const char* opt : {"--laser", "--texture", "--rig", "--output", "--no-fill-holes", "--no-line-tracking", "--threshold",
+                          "--json-report"}) {
     EXPECT_NE(help.out.find(opt), std::string::npos) << opt;
   }
   EXPECT_FALSE(fs::exists(dir_->path() / "m.obj"));

@@ -368,6 +368,21 @@ class MainWindowTest : public QObject {
     QVERIFY(expected4.mesh.NumFaces() < expected.mesh.NumFaces());
     qInfo("sampling step 4: %zu faces", expected4.mesh.NumFaces());
 
+    // Line tracking off: the labelled segments change, so everything re-runs; no peak is
+    // tracked and the mesh loses the rims the tracked lines gave it.
+    QVERIFY(panel->track_lines_box()->isChecked());
+    panel->track_lines_box()->setChecked(false);
+    outcome = WaitForJob(window_.get(), spy);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    QCOMPARE(outcome.kind, JobKind::kFull);
+    QCOMPARE(window_->result()->num_tracked_peaks, size_t{0});
+    QVERIFY(reference_.num_tracked_peaks > 0);
+    qInfo("line tracking off: %lld cells", window_->viewport()->NumCells());
+    panel->track_lines_box()->setChecked(true);
+    outcome = WaitForJob(window_.get(), spy);
+    QCOMPARE(outcome.kind, JobKind::kFull);
+    QVERIFY(window_->result()->num_tracked_peaks > 0);
+
     // A fixed threshold: everything re-runs, with that threshold.
     panel->auto_threshold_box()->setChecked(false);
     outcome = WaitForJob(window_.get(), spy);
