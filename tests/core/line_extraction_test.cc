@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
 
 namespace lasersnap {
@@ -656,6 +657,21 @@ TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
     c.DrawFaint(140, 250, Course, 2.f);
     ExtendLabelledLines(c.segments, c.peaks, options, 4);
     EXPECT_EQ(c.segments[0].peaks.back().u, 139);
+  }
+  {
+    // Nonsense settings are a usage error, not a crash; segments reaching past the image and
+    // rows outside it are no trouble.
+    TrackingCase c = FadingLine(255, 0.f);
+    for (auto bad : {&LineTrackingOptions::max_offset_px, &LineTrackingOptions::min_clearance_px}) {
+      LineTrackingOptions nonsense;
+      nonsense.*bad = -1.0;
+      EXPECT_THROW(ExtendLabelledLines(c.segments, c.peaks, nonsense, 4), Error);
+    }
+    c.segments[0].peaks.push_back({400, 120.f, 150.f, 3.f});
+    EXPECT_NO_THROW(ExtendLabelledLines(c.segments, c.peaks, options, 4));
+    EXPECT_TRUE(FaintCandidates(c.peaks, 120, -50, 10000).size() >= 1u);
+    EXPECT_TRUE(FaintCandidates(c.peaks, -3, 0, 240).empty());
+    EXPECT_TRUE(FaintCandidates(c.peaks, 300, 0, 240).empty());
   }
   {
     // Unlabelled segments are not tracked; tracking off adds nothing.
