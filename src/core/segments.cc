@@ -599,6 +599,9 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
         }
         if (doubtful) break;
         taken[u].push_back(next.v);
+        // The texture reference follows the line: a limb's shading darkens it slowly, a
+        // silhouette steps.
+        if (next.albedo > 0) albedo += (next.albedo - albedo) / fit_length;
         extension.push_back(next);
         extension.back().tracked = true;
         // The course follows the line as it bends (a limb curves), slowly against the noise.

@@ -651,6 +651,16 @@ TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
     EXPECT_EQ(c.segments[0].peaks.back().u, 129);
   }
   {
+    // ...but a limb's shading, darkening it by the same 1.3x over 100 columns, does not stop it.
+    TrackingCase c = FadingLine(255, 0.f);
+    for (int u = 101; u < 300; ++u) {
+      const double level = 120.0 / (1.0 + 0.3 * std::min(1.0, (u - 100) / 100.0));
+      c.peaks.texture_bgr.col(u).setTo(cv::Scalar::all(level));
+    }
+    ExtendLabelledLines(c.segments, c.peaks, options, 4);
+    EXPECT_EQ(c.segments[0].peaks.back().u, 100 + options.max_extension_px);
+  }
+  {
     // Off the course by more than max_offset_px from u = 140 on (a kink of 2 px).
     TrackingCase c = FadingLine(140, 0.f);
     c.segments[1].peaks.clear();  // no other line: only the faint one, 2 px lower from u 140 on

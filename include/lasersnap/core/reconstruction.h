@@ -164,7 +164,8 @@ struct LineTrackingOptions {
   double max_offset_px = 1.0;    // from the course extrapolated one column on
   int max_extension_px = 60;     // columns added at one end, at most
   // Stop where the texture under the candidate differs from that under the line's last peaks by
-  // this factor (a silhouette: the next surface's line meets the far one at the same row).
+  // this factor (a silhouette: the next surface's line meets the far one at the same row; the
+  // reference follows the tracked peaks, so a limb's slow shading passes).
   double max_albedo_ratio = 1.15;
   // Stop where another candidate or peak lies this close in the column: crowded lines pull each
   // other's centres (at 3 px the extension's error on the clean head was 0.6 mm RMS).
