@@ -46,7 +46,8 @@ const char* OverlayName(Overlay overlay) {
 const char* OverlayHint(Overlay overlay) {
   switch (overlay) {
     case Overlay::kPeaks: return "Every laser-line peak found in the photo (section 4.1)";
-    case Overlay::kSegments: return "Segments coloured by their line id; grey: dropped, not guessed";
+    case Overlay::kSegments:
+      return "Segments coloured by their line id; dashed: followed where the line fades; grey: dropped, not guessed";
     case Overlay::kReferenceColumn: return "The column crossing the most segments, where labelling starts";
     case Overlay::kFilled: return "Samples added by hole filling along lines (section 4.3.1)";
     case Overlay::kOutliers: return "Samples removed at skinny Delaunay triangles (section 4.3)";
@@ -175,18 +176,28 @@ void ImageView::SetPeaks(const LinePeaks& peaks) {
 
 void ImageView::SetSegments(const std::vector<Segment>& segments) {
   ClearLayer(Overlay::kSegments);
-  std::map<int, QPainterPath> by_line;  // one path (one colour) per line id
+  // One path (one colour) per line id, and per line the stretches line tracking added (dashed).
+  std::map<int, QPainterPath> by_line, tracked_by_line;
   std::vector<cv::Point2f> polyline, simplified;
   for (const Segment& s : segments) {
-    if (s.peaks.empty()) continue;
-    // Drawing only: drop vertices within 0.1 px of the polyline (lines are smooth; a path with
-    // a vertex per column is slow to stroke).
-    polyline.clear();
-    for (const LinePeak& p : s.peaks) polyline.emplace_back(p.u + 0.5f, p.v + 0.5f);
-    cv::approxPolyDP(polyline, simplified, 0.1, false);
-    QPainterPath& path = by_line[s.line_id];
-    path.moveTo(simplified.front().x, simplified.front().y);
-    for (size_t i = 1; i < simplified.size(); ++i) path.lineTo(simplified[i].x, simplified[i].y);
+    // Runs of peaks found by the peak test or by tracking; a tracked run starts at the peak
+    // before it, so the line shows no gap where it changes.
+    for (size_t begin = 0; begin < s.peaks.size();) {
+      const bool tracked = s.peaks[begin].tracked;
+      size_t end = begin;
+      while (end < s.peaks.size() && s.peaks[end].tracked == tracked) ++end;
+      // Drawing only: drop vertices within 0.1 px of the polyline (lines are smooth; a path
+      // with a vertex per column is slow to stroke).
+      polyline.clear();
+      for (size_t i = begin > 0 ? begin - 1 : begin; i < std::min(end + (tracked ? 1 : 0), s.peaks.size()); ++i) {
+        polyline.emplace_back(s.peaks[i].u + 0.5f, s.peaks[i].v + 0.5f);
+      }
+      cv::approxPolyDP(polyline, simplified, 0.1, false);
+      QPainterPath& path = (tracked ? tracked_by_line : by_line)[s.line_id];
+      path.moveTo(simplified.front().x, simplified.front().y);
+      for (size_t i = 1; i < simplified.size(); ++i) path.lineTo(simplified[i].x, simplified[i].y);
+      begin = end;
+    }
   }
   for (auto& [line_id, path] : by_line) {
     auto* item = new QGraphicsPathItem(path);
@@ -194,6 +205,12 @@ void ImageView::SetSegments(const std::vector<Segment>& segments) {
                              : CosmeticPen(LineColor(line_id), 2.0));
     item->setToolTip(line_id < 0 ? QStringLiteral("unlabelled (dropped)")
                                  : QStringLiteral("line %1").arg(line_id));
+    AddToLayer(Overlay::kSegments, item, 0);
+  }
+  for (auto& [line_id, path] : tracked_by_line) {
+    auto* item = new QGraphicsPathItem(path);
+    item->setPen(CosmeticPen(LineColor(line_id), 2.0, Qt::DashLine));
+    item->setToolTip(QStringLiteral("line %1, followed where it fades").arg(line_id));
     AddToLayer(Overlay::kSegments, item, 0);
   }
   counts_[static_cast<int>(Overlay::kSegments)] = static_cast<int>(segments.size());
