@@ -22,6 +22,13 @@ void SegmentOptions::Check() const {
 
 namespace {
 
+// Least-squares slope (dv/du) of m points from their sums of u, v, u^2 and u v; 0 when the u
+// are all the same.
+double SlopeFromSums(double m, double su, double sv, double suu, double suv) {
+  const double d = m * suu - su * su;
+  return d > 0 ? (m * suv - su * sv) / d : 0.0;
+}
+
 // Savitzky-Golay style local quadratic fit of v(u) over +-h samples: speckle makes the centres
 // jitter from column to column; a smooth surface makes the line smooth.
 // The window's sums of x^k (k <= 4) and x^k v (k <= 2) slide along the segment instead of being
@@ -307,10 +314,8 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
       sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
     }
     auto slope = [&](int a, int b) {  // peaks [a, b), px per column
-      const double m = b - a, su = sums[b][0] - sums[a][0], sv = sums[b][1] - sums[a][1];
-      const double suu = sums[b][2] - sums[a][2], suv = sums[b][3] - sums[a][3];
-      const double d = m * suu - su * su;
-      return d > 0 ? static_cast<float>((m * suv - su * sv) / d) : 0.f;
+      return static_cast<float>(SlopeFromSums(b - a, sums[b][0] - sums[a][0], sums[b][1] - sums[a][1],
+                                              sums[b][2] - sums[a][2], sums[b][3] - sums[a][3]));
     };
     std::vector<int> cuts;
     auto bend = [&](int i) { return std::abs(slope(i - k, i) - slope(i, i + k)); };
@@ -549,8 +554,7 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
         albedo += p.albedo;
       }
       albedo /= fit_length;
-      const double det = fit_length * suu - su * su;
-      double slope = det > 0 ? (fit_length * suv - su * sv) / det : 0.0;  // rows per column
+      double slope = SlopeFromSums(fit_length, su, sv, suu, suv);  // rows per column
       float v = from_end(0).v;
       int u = from_end(0).u;
       std::vector<LinePeak> extension;
