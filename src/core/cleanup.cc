@@ -1,15 +1,23 @@
 // Paper section 4.3: outlier removal with a 2D Delaunay triangulation of the samples; the vertex
 // at the acute angle of each skinny triangle is removed (one vertex per triangle).
 //
-// The triangulation is built in the (X, Y) plane of the camera frame, where a sample with a wrong
-// depth lands off its line (X = x Z, Y = y Z scale with Z), with X and Y divided by the sample
-// spacing along the lines and the spacing between lines, so that the triangles of a clean raster
-// are well shaped and only irregular samples make skinny ones. Before it, a median test along each
-// line removes single-sample spikes (a speckle grain that moved one centre), which a triangle
-// test alone cannot see when the spike stays near its line.
+// The triangulation is the samples' in the image, the one the mesh is then built on (one CGAL
+// triangulation for both). Its triangles are judged in the (X, Y) plane of the camera frame, where
+// a sample with a wrong depth lands off its line (X = x Z, Y = y Z scale with Z), with X and Y
+// divided by the sample spacing along the lines and the spacing between lines, so that the
+// triangles of a clean raster are well shaped and only irregular samples make skinny ones. A
+// triangulation of its own in that plane (as before) removed as many samples on every scene
+// (seed 1: 0-4 per photo on the curved scenes, 26-31 on the tilted plane), the results over
+// all scenes, presets and seeds 1-6 were equal to 0.06 % coverage and 0.001 mm RMS, and it
+// cost 3 ms at 640 px. The test is weak against
+// wrong depths: a sample that lands on a neighbouring line squeezes the angles at its new
+// neighbours, and it is their vertex that goes. Before it, a median test along each line
+// removes single-sample spikes (a speckle grain that moved one centre, or a wrong depth),
+// which do that job.
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 
 #include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
@@ -136,6 +144,18 @@ void TrimRunEndsAtOcclusionEdges(const std::vector<Sample3D>& samples, const std
 }  // namespace
 
 CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options) {
+  std::unique_ptr<EditableDelaunay2D> dt;
+  return RemoveOutliers(samples, options, [&]() -> EditableDelaunay2D& {
+    std::vector<cv::Point2d> pixels;
+    pixels.reserve(samples.size());
+    for (const Sample3D& s : samples) pixels.emplace_back(s.pixel[0], s.pixel[1]);
+    dt = std::make_unique<EditableDelaunay2D>(pixels);
+    return *dt;
+  });
+}
+
+CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options,
+                             const std::function<EditableDelaunay2D&()>& triangulation) {
   options.Check();
   const size_t n = samples.size();
   std::vector<bool> alive(n, true);
@@ -193,22 +213,21 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
 
   TrimRunEndsAtOcclusionEdges(samples, lines, across_px, options, alive);
 
-  // Paper 4.3: Delaunay of the survivors in the normalised (X, Y) plane; edges longer than 2.5
-  // spacings are hull slivers or bridges over gaps, not evidence of an outlier.
+  // Paper 4.3: the Delaunay triangulation of the survivors in the image, with every triangle
+  // judged in the normalised (X, Y) plane; edges longer than 2.5 spacings there are hull
+  // slivers or bridges over gaps, not evidence of an outlier.
   {
-    std::vector<int> index;
-    std::vector<cv::Point2d> pts;
-    std::vector<int> line_id;
+    EditableDelaunay2D& dt = triangulation();
+    std::vector<cv::Point2d> normalised(n);
+    std::vector<int> line_id(n);
     for (size_t i = 0; i < n; ++i) {
-      if (!alive[i]) continue;
-      index.push_back(static_cast<int>(i));
-      pts.emplace_back(samples[i].point_in_cam_mm[0] / along, samples[i].point_in_cam_mm[1] / across);
-      line_id.push_back(samples[i].line_id);
+      if (!alive[i]) dt.Remove(static_cast<int>(i));
+      normalised[i] = cv::Point2d(samples[i].point_in_cam_mm[0] / along, samples[i].point_in_cam_mm[1] / across);
+      line_id[i] = samples[i].line_id;
     }
-    const std::vector<bool> skinny = RemoveSkinnyTriangleVertices(
-        pts, line_id, options.skinny_min_angle_deg * CV_PI / 180.0, 2.5, options.max_passes);
-    for (size_t k = 0; k < pts.size(); ++k) {
-      if (skinny[k]) alive[index[k]] = false;
+    for (const int i : dt.RemoveSkinnyTriangleVertices(normalised, line_id, options.skinny_min_angle_deg * CV_PI / 180.0,
+                                                       2.5, options.max_passes)) {
+      alive[i] = false;
     }
   }
 

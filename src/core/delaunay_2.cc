@@ -22,7 +22,7 @@ using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
 // curve splits cells at their middle, not their median: CGAL's range insert uses the median,
 // whose selections cost a quarter of the whole build on these few thousand samples (head at
 // 640 px, 6.7k points: 3.8 -> 3.3 ms).
-void Build(const std::vector<cv::Point2d>& points, Delaunay& dt) {
+void Build(const std::vector<cv::Point2d>& points, const std::vector<int>* ids, Delaunay& dt) {
   std::vector<Kernel::Point_2> p;
   p.reserve(points.size());
   for (const cv::Point2d& q : points) p.emplace_back(q.x, q.y);
@@ -34,7 +34,7 @@ void Build(const std::vector<cv::Point2d>& points, Delaunay& dt) {
   for (const std::size_t i : order) {
     const auto before = dt.number_of_vertices();
     const Delaunay::Vertex_handle v = dt.insert(p[i], hint);
-    const int id = static_cast<int>(i);
+    const int id = ids ? (*ids)[i] : static_cast<int>(i);
     // Of duplicate points the lowest id stays, whatever the order of insertion.
     v->info() = dt.number_of_vertices() > before ? id : std::min(v->info(), id);
     hint = v->face();
@@ -71,22 +71,37 @@ int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) 
 
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
   Delaunay dt;
-  Build(points, dt);
+  Build(points, nullptr, dt);
   return FiniteFaces(dt);
 }
 
 struct EditableDelaunay2D::Impl {
   Delaunay dt;
-  std::vector<Delaunay::Vertex_handle> vertex;  // by construction id; null for duplicates
+  std::vector<Delaunay::Vertex_handle> vertex;  // by id; null where no point has that id
   Delaunay::Face_handle hint;
+
+  void Index() {
+    vertex.clear();
+    for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v) Track(v);
+  }
+  void Track(Delaunay::Vertex_handle v) {
+    const auto id = static_cast<size_t>(v->info());
+    if (id >= vertex.size()) vertex.resize(id + 1, Delaunay::Vertex_handle());
+    vertex[id] = v;
+  }
 };
 
 EditableDelaunay2D::EditableDelaunay2D(const std::vector<cv::Point2d>& points) : impl_(std::make_unique<Impl>()) {
-  Build(points, impl_->dt);
-  impl_->vertex.assign(points.size(), Delaunay::Vertex_handle());
-  for (auto v = impl_->dt.finite_vertices_begin(); v != impl_->dt.finite_vertices_end(); ++v) {
-    impl_->vertex[v->info()] = v;
-  }
+  Build(points, nullptr, impl_->dt);
+  impl_->Index();
+}
+
+EditableDelaunay2D::EditableDelaunay2D(const std::vector<cv::Point2d>& points, const std::vector<int>& ids)
+    : impl_(std::make_unique<Impl>()) {
+  CV_Assert(ids.size() == points.size());
+  for (const int id : ids) CV_Assert(id >= 0);
+  Build(points, &ids, impl_->dt);
+  impl_->Index();
 }
 
 EditableDelaunay2D::~EditableDelaunay2D() = default;
@@ -99,23 +114,39 @@ void EditableDelaunay2D::Remove(int id) {
 }
 
 void EditableDelaunay2D::Insert(const cv::Point2d& p, int id) {
+  CV_Assert(id >= 0);
   // Consecutive insertions are usually neighbours (filled samples run along a line): start the
   // point location at the face of the previous one.
   const auto before = impl_->dt.number_of_vertices();
   const Delaunay::Vertex_handle v = impl_->dt.insert(Kernel::Point_2(p.x, p.y), impl_->hint);
-  if (impl_->dt.number_of_vertices() > before) v->info() = id;  // a duplicate keeps the first id
+  if (impl_->dt.number_of_vertices() > before) {  // a duplicate keeps the first id
+    v->info() = id;
+    impl_->Track(v);
+  }
   impl_->hint = v->face();
+}
+
+void EditableDelaunay2D::Renumber(const std::vector<int>& new_id) {
+  for (auto v = impl_->dt.finite_vertices_begin(); v != impl_->dt.finite_vertices_end(); ++v) {
+    CV_Assert(v->info() < static_cast<int>(new_id.size()) && new_id[v->info()] >= 0);
+    v->info() = new_id[v->info()];
+  }
+  impl_->Index();
 }
 
 std::vector<cv::Vec3i> EditableDelaunay2D::Faces() const { return FiniteFaces(impl_->dt); }
 
-std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
-                                               const std::vector<int>& line_id, double min_angle_rad,
-                                               double max_edge, int max_passes) {
-  std::vector<bool> removed(points.size(), false);
-  if (points.size() < 3 || max_passes <= 0) return removed;
-  Delaunay dt;
-  Build(points, dt);
+std::vector<int> EditableDelaunay2D::RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& metric_point,
+                                                                  const std::vector<int>& line_id,
+                                                                  double min_angle_rad, double max_edge,
+                                                                  int max_passes) {
+  std::vector<int> removed;
+  Delaunay& dt = impl_->dt;
+  if (dt.dimension() < 2 || max_passes <= 0) return removed;
+  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v) {
+    CV_Assert(v->info() < static_cast<int>(metric_point.size()));
+    CV_Assert(line_id.empty() || v->info() < static_cast<int>(line_id.size()));
+  }
   const double cos_min_angle = std::cos(min_angle_rad);
 
   std::vector<Delaunay::Face_handle> to_test;
@@ -124,13 +155,13 @@ std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& p
 
   for (int pass = 0; pass < max_passes && !to_test.empty(); ++pass) {
     std::vector<Delaunay::Vertex_handle> doomed;
-    std::vector<char> marked(points.size(), 0);
+    std::vector<char> marked(metric_point.size(), 0);
     for (const Delaunay::Face_handle& f : to_test) {
       const int id[3] = {f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info()};
       // One vertex per skinny triangle: skip if this triangle already lost one.
       if (marked[id[0]] || marked[id[1]] || marked[id[2]]) continue;
       if (!line_id.empty() && line_id[id[0]] == line_id[id[1]] && line_id[id[1]] == line_id[id[2]]) continue;
-      const cv::Point2d p[3] = {points[id[0]], points[id[1]], points[id[2]]};
+      const cv::Point2d p[3] = {metric_point[id[0]], metric_point[id[1]], metric_point[id[2]]};
       const int k = SkinnyVertex(p, cos_min_angle, max_edge);
       if (k < 0) continue;
       marked[id[k]] = 1;
@@ -146,9 +177,11 @@ std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& p
       } while (++c != done);
     }
     for (const Delaunay::Vertex_handle& v : doomed) {
-      removed[v->info()] = true;
+      removed.push_back(v->info());
+      impl_->vertex[v->info()] = Delaunay::Vertex_handle();
       dt.remove(v);
     }
+    impl_->hint = Delaunay::Face_handle();
     to_test.clear();
     if (pass + 1 == max_passes || dt.dimension() < 2) break;
     std::sort(around.begin(), around.end());
@@ -175,6 +208,18 @@ std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& p
     for (size_t i = 0; i < keyed.size(); ++i) {
       if (i == 0 || keyed[i].first != keyed[i - 1].first) to_test.push_back(keyed[i].second);
     }
+  }
+  return removed;
+}
+
+std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
+                                               const std::vector<int>& line_id, double min_angle_rad,
+                                               double max_edge, int max_passes) {
+  std::vector<bool> removed(points.size(), false);
+  if (points.size() < 3 || max_passes <= 0) return removed;
+  EditableDelaunay2D dt(points);
+  for (const int id : dt.RemoveSkinnyTriangleVertices(points, line_id, min_angle_rad, max_edge, max_passes)) {
+    removed[id] = true;
   }
   return removed;
 }

@@ -80,10 +80,59 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
   }
 }
 
-}  // namespace
+// The image-plane Delaunay triangulation of the samples, built on a second core and always the
+// same way: the untracked samples at once (along a spatial sort), then the tracked ones
+// inserted in the order of the samples. Reconstruct starts it before line tracking, from the
+// samples of the labelled lines as they are then (line tracking only adds peaks: the lines' own
+// samples stay as they were), so that it overlaps tracking, triangulation and the cleanup's
+// tests along the lines; ReconstructFromLabels starts it after triangulation. Both give the
+// same triangulation, hence the same mesh.
+struct PendingTriangulation {
+  std::future<std::unique_ptr<EditableDelaunay2D>> building;
+  std::vector<Sample3D> untracked;  // what it is built of; its ids index these
+  double start_ms = 0.0;            // time taken to start it (triangulating the samples)
+};
 
-void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
-                           const ReconstructionOptions& requested, ProgressSink* progress) {
+PendingTriangulation StartTriangulation(std::vector<Sample3D> untracked) {
+  PendingTriangulation t;
+  t.untracked = std::move(untracked);
+  std::vector<cv::Point2d> pixels;
+  pixels.reserve(t.untracked.size());
+  for (const Sample3D& s : t.untracked) pixels.emplace_back(s.pixel[0], s.pixel[1]);
+  t.building = std::async(std::launch::async, [pixels = std::move(pixels)] {
+    return std::make_unique<EditableDelaunay2D>(pixels);
+  });
+  return t;
+}
+
+std::vector<Sample3D> Untracked(const std::vector<Sample3D>& samples) {
+  std::vector<Sample3D> out;
+  out.reserve(samples.size());
+  for (const Sample3D& s : samples) {
+    if (!s.tracked) out.push_back(s);
+  }
+  return out;
+}
+
+// For each of pending's samples, the index of the same sample in samples; empty if they are not
+// the untracked samples of samples, in order.
+std::vector<int> MatchUntracked(const std::vector<Sample3D>& samples, const PendingTriangulation& pending) {
+  std::vector<int> index(pending.untracked.size(), -1);
+  size_t j = 0;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if (samples[i].tracked) continue;
+    if (j == index.size()) return {};
+    const Sample3D& before = pending.untracked[j];
+    if (before.pixel != samples[i].pixel || before.segment != samples[i].segment) return {};
+    index[j++] = static_cast<int>(i);
+  }
+  if (j != index.size()) return {};
+  return index;
+}
+
+void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
+                      const ReconstructionOptions& requested, ProgressSink* progress,
+                      PendingTriangulation* started) {
   requested.Check();
   const ReconstructionOptions options = requested.scale_pixel_settings_to_image
                                             ? ScaledToImage(requested, rig.camera.image_width)
@@ -98,18 +147,32 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) forget(name);
   ReportProgress(progress, 0.55, "triangulate");
   timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
+  if (started) result.stage_ms.back().second += started->start_ms;
   CheckWorkingVolume(result, rig, options.labels);
-  // The mesh's image-plane Delaunay of all samples is built on a second core while the cleanup
-  // runs (its own Delaunay is in another plane); the outliers are then removed from it and the
-  // filled samples inserted, which gives the triangulation of exactly the samples that remain.
-  std::future<std::unique_ptr<EditableDelaunay2D>> image_delaunay = std::async(std::launch::async, [&] {
-    std::vector<cv::Point2d> pixels;
-    pixels.reserve(result.samples.size());
-    for (const Sample3D& s : result.samples) pixels.emplace_back(s.pixel[0], s.pixel[1]);
-    return std::make_unique<EditableDelaunay2D>(pixels);
-  });
+  // The cleanup judges the triangulation's triangles and removes the outliers from it, and the
+  // filled samples are inserted after: it is then the triangulation of exactly the samples that
+  // remain, which the mesh takes.
+  PendingTriangulation own;
+  std::vector<int> index = started ? MatchUntracked(result.samples, *started) : std::vector<int>{};
+  if (index.empty()) {  // ReconstructFromLabels; or, were tracking to change the lines' own samples, anew
+    own = StartTriangulation(Untracked(result.samples));
+    index = MatchUntracked(result.samples, own);
+  }
+  PendingTriangulation& pending = own.building.valid() ? own : *started;
+  std::unique_ptr<EditableDelaunay2D> dt;
+  auto triangulation = [&]() -> EditableDelaunay2D& {
+    if (!dt) {
+      dt = pending.building.get();
+      dt->Renumber(index);
+      for (size_t i = 0; i < result.samples.size(); ++i) {
+        const Sample3D& s = result.samples[i];
+        if (s.tracked) dt->Insert({s.pixel[0], s.pixel[1]}, static_cast<int>(i));
+      }
+    }
+    return *dt;
+  };
   ReportProgress(progress, 0.65, "remove outliers");
-  timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup); });
+  timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup, triangulation); });
   ReportProgress(progress, 0.75, "fill holes");
   timer.Run("fill holes", [&] {
     std::vector<cv::Point2f> unplaced;
@@ -131,17 +194,23 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   });
   ReportProgress(progress, 0.85, "mesh");
   timer.Run("mesh", [&] {
-    const std::unique_ptr<EditableDelaunay2D> dt = image_delaunay.get();
-    for (int i : result.cleanup.removed_index) dt->Remove(i);
+    EditableDelaunay2D& dt = triangulation();
     const int n = static_cast<int>(result.samples.size());
     for (size_t k = 0; k < result.filled.size(); ++k) {
-      dt->Insert({result.filled[k].pixel[0], result.filled[k].pixel[1]}, n + static_cast<int>(k));
+      dt.Insert({result.filled[k].pixel[0], result.filled[k].pixel[1]}, n + static_cast<int>(k));
     }
     std::vector<Sample3D> all = result.samples;  // removed ones stay unreferenced
     all.insert(all.end(), result.filled.begin(), result.filled.end());
-    result.mesh = BuildMeshFromTriangles(all, dt->Faces(), rig, texture_bgr, options.mesh);
+    result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, options.mesh);
   });
   ReportProgress(progress, 1.0, "done");
+}
+
+}  // namespace
+
+void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
+                           const ReconstructionOptions& options, ProgressSink* progress) {
+  FinishFromLabels(result, texture_bgr, rig, options, progress, nullptr);
 }
 
 ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width) {
@@ -200,7 +269,11 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   timer.Run("segments", [&] { result.segments = GroupIntoSegments(result.peaks, options.segments); });
   ReportProgress(progress, 0.35, "label lines");
   timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
+  PendingTriangulation started;
   if (options.tracking.enabled) {
+    const auto t0 = std::chrono::steady_clock::now();
+    started = StartTriangulation(TriangulateSegments(result.segments, rig, options.triangulation));
+    started.start_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ReportProgress(progress, 0.45, "track lines");
     timer.Run("track lines", [&] {
       result.num_tracked_peaks = ExtendLabelledLines(result.segments, result.peaks, options.tracking,
@@ -212,7 +285,8 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
     if (s.line_id >= 0) seen[s.line_id] = true;
   }
   result.num_lines_found = static_cast<int>(std::count(seen.begin(), seen.end(), true));
-  ReconstructFromLabels(result, texture_bgr, rig, requested, progress);  // scales itself
+  FinishFromLabels(result, texture_bgr, rig, requested, progress,  // scales itself
+                   options.tracking.enabled ? &started : nullptr);
   return result;
 }
 

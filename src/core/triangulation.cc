@@ -25,6 +25,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
   const float min_symmetry = static_cast<float>(options.min_profile_symmetry);
   std::vector<cv::Point2d> pixels;
   std::vector<std::pair<int, int>> owner;  // segment, line id
+  std::vector<char> tracked;
   for (size_t si = 0; si < segments.size(); ++si) {
     const Segment& s = segments[si];
     if (s.line_id < 0 || s.line_id >= static_cast<int>(raster.elevation_angles_deg.size())) continue;
@@ -39,6 +40,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
       if (p.symmetry < min_symmetry) continue;
       pixels.emplace_back(p.u, p.v);
       owner.emplace_back(static_cast<int>(si), s.line_id);
+      tracked.push_back(p.tracked);
     }
   }
   const std::vector<cv::Point2d> normalized = UndistortToNormalized(pixels, rig.camera);
@@ -55,6 +57,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
     s.pixel = cv::Vec2f(static_cast<float>(pixels[i].x), static_cast<float>(pixels[i].y));
     s.line_id = owner[i].second;
     s.segment = owner[i].first;
+    s.tracked = tracked[i];
     samples.push_back(s);
   }
   return samples;

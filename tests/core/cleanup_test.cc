@@ -56,8 +56,48 @@ TEST(Cleanup, RemovesWrongDepthSamplesAndKeepsTheRaster) {
   std::printf("%zu outliers, %zu found, %zu clean samples removed of %zu\n", outliers.size(), found, false_alarms,
               samples.size() - outliers.size());
   EXPECT_EQ(found, outliers.size());
-  // Measured 27 (0.3 %), all at line ends, where the hull makes slivers across three lines.
+  // Measured 0 (with the triangles built in the (X, Y) plane: 27, at line ends, where the hull
+  // made slivers across three lines).
   EXPECT_LT(false_alarms, (samples.size() - outliers.size()) / 200);  // < 0.5 %
+}
+
+// The cleanup edits the image triangulation it is given (the mesh is built on it): what it
+// leaves must be the Delaunay triangulation of the samples it keeps.
+TEST(Cleanup, LeavesTheTriangulationOfTheKeptSamples) {
+  std::set<size_t> outliers;
+  const std::vector<Sample3D> samples = Wall(outliers, 3);
+  std::vector<cv::Point2d> pixels;
+  for (const Sample3D& s : samples) pixels.emplace_back(s.pixel[0], s.pixel[1]);
+  EditableDelaunay2D dt(pixels);
+  const CleanupResult r = RemoveOutliers(samples, CleanupOptions{}, [&]() -> EditableDelaunay2D& { return dt; });
+  ASSERT_GE(r.removed_index.size(), outliers.size());
+  std::vector<char> removed(samples.size(), 0);
+  for (const int i : r.removed_index) removed[i] = 1;
+  std::vector<cv::Point2d> kept;
+  std::vector<int> kept_id;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if (removed[i]) continue;
+    kept.push_back(pixels[i]);
+    kept_id.push_back(static_cast<int>(i));
+  }
+  auto canonical = [](const std::vector<cv::Vec3i>& faces, const std::vector<int>* id) {
+    std::set<std::array<int, 3>> out;
+    for (const cv::Vec3i& f : faces) {
+      std::array<int, 3> a = {f[0], f[1], f[2]};
+      if (id) a = {(*id)[f[0]], (*id)[f[1]], (*id)[f[2]]};
+      std::sort(a.begin(), a.end());
+      out.insert(a);
+    }
+    return out;
+  };
+  // The wall's pixels form a regular grid: many cocircular quadruples, each of which two
+  // triangulations may split either way. Compare the vertex sets and the face counts.
+  const auto edited = canonical(dt.Faces(), nullptr), fresh = canonical(Delaunay2D(kept), &kept_id);
+  std::set<int> edited_vertices, fresh_vertices;
+  for (const auto& f : edited) edited_vertices.insert(f.begin(), f.end());
+  for (const auto& f : fresh) fresh_vertices.insert(f.begin(), f.end());
+  EXPECT_EQ(edited_vertices, fresh_vertices);
+  EXPECT_EQ(edited.size(), fresh.size());
 }
 
 // A far wall (450 mm, columns 100-300) whose lines a nearer box (400 mm, columns 306-540) hides
@@ -127,6 +167,39 @@ TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {
     skinny += !long_edge && smallest < min_angle;
   }
   std::printf("%zu of %zu removed; skinny triangles left: %d\n", n_removed, pts.size(), skinny);
+  EXPECT_EQ(skinny, 0);
+}
+
+// The same on a triangulation judged in another plane (the cleanup: the image's triangulation,
+// angles in the normalised (X, Y) plane): no face of what is left may be skinny there.
+TEST(Cleanup, PassesJudgedInAnotherPlaneLeaveNoSkinnyFace) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> jitter(-0.3, 0.3);
+  std::vector<cv::Point2d> image, metric;
+  for (int r = 0; r < 60; ++r) {
+    for (int c = 0; c < 60; ++c) {
+      image.emplace_back(c + jitter(rng), 3.0 * r + jitter(rng));
+      metric.push_back({image.back().x * (1.0 + 0.002 * r), image.back().y / 3.0});  // a gentle warp
+    }
+  }
+  const double min_angle = 20.0 * CV_PI / 180.0;
+  EditableDelaunay2D dt(image);
+  const std::vector<int> removed = dt.RemoveSkinnyTriangleVertices(metric, {}, min_angle, 2.5, 20);
+  EXPECT_GT(removed.size(), 50u);
+  EXPECT_LT(removed.size(), image.size() / 2);
+  int skinny = 0;
+  for (const cv::Vec3i& f : dt.Faces()) {
+    const cv::Point2d p[3] = {metric[f[0]], metric[f[1]], metric[f[2]]};
+    bool long_edge = false;
+    double smallest = CV_PI;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
+      if (std::hypot(a.x, a.y) > 2.5) long_edge = true;
+      smallest = std::min(smallest, std::acos(a.dot(b) / (std::hypot(a.x, a.y) * std::hypot(b.x, b.y))));
+    }
+    skinny += !long_edge && smallest < min_angle;
+  }
+  std::printf("%zu of %zu removed; skinny faces left: %d\n", removed.size(), image.size(), skinny);
   EXPECT_EQ(skinny, 0);
 }
 

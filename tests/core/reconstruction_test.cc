@@ -499,6 +499,27 @@ TEST(Reconstruction, TrackingFollowsLabelledLinesWhereTheyFade) {
   }
 }
 
+// Reconstruct starts the image triangulation before line tracking and adds the tracked samples
+// after; re-running the later stages (the GUI's path) builds it after triangulation. Both must
+// give the same cleanup and the same mesh, face for face.
+TEST(Reconstruction, RerunningTheLaterStagesGivesTheSameMesh) {
+  // The harsh pot at seed 2: a triangulation of all samples at once differs there (its RMS
+  // comes out 0.531 instead of 0.532 mm).
+  const auto scene = sim::MakeScene("pot");
+  const sim::RasterShot shot = RenderShot(*scene, "harsh", 2);
+  const ReconstructionOptions options;
+  const ReconstructionResult first = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
+  ReconstructionResult again = first;
+  ReconstructFromLabels(again, shot.texture_bgr, shot.rig, options);
+  const size_t tracked = std::count_if(first.samples.begin(), first.samples.end(), [](const Sample3D& s) { return s.tracked; });
+  EXPECT_GT(tracked, 20u);  // the tracked samples are inserted after the others: the test has teeth
+  EXPECT_EQ(again.cleanup.removed_index, first.cleanup.removed_index);
+  ASSERT_EQ(again.mesh.NumVertices(), first.mesh.NumVertices());
+  ASSERT_EQ(again.mesh.NumFaces(), first.mesh.NumFaces());
+  EXPECT_TRUE(std::equal(first.mesh.vertices_mm.begin(), first.mesh.vertices_mm.end(), again.mesh.vertices_mm.begin()));
+  EXPECT_TRUE(std::equal(first.mesh.faces.begin(), first.mesh.faces.end(), again.mesh.faces.begin()));
+}
+
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges (measured: 90.7 % covered open, 95.6 % filled).

@@ -18,27 +18,37 @@ std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points);
 class EditableDelaunay2D {
  public:
   explicit EditableDelaunay2D(const std::vector<cv::Point2d>& points);  // ids 0 .. n-1
+  EditableDelaunay2D(const std::vector<cv::Point2d>& points, const std::vector<int>& ids);  // ids >= 0
   ~EditableDelaunay2D();
   EditableDelaunay2D(const EditableDelaunay2D&) = delete;
   EditableDelaunay2D& operator=(const EditableDelaunay2D&) = delete;
-  void Remove(int id);                   // a point given at construction
-  void Insert(const cv::Point2d& p, int id);  // any id the caller chooses
+  void Remove(int id);                        // a point in the triangulation; others are ignored
+  void Insert(const cv::Point2d& p, int id);  // any id >= 0 the caller chooses
+  // Every point's id becomes new_id[id] (ids outside new_id's range, or mapped to -1, are an error).
+  void Renumber(const std::vector<int>& new_id);
   std::vector<cv::Vec3i> Faces() const;  // finite triangles as id triples, counter-clockwise
+
+  // Paper section 4.3's outlier test on this triangulation: for every triangle whose smallest
+  // angle is below min_angle_rad (and none of whose edges is longer than max_edge: hull slivers
+  // and bridges over gaps are no evidence), the vertex at that angle is removed, at most one
+  // per triangle. The angles and lengths are measured at metric_point[id], which need not be
+  // the points triangulated: the image's triangulation can be judged in another plane (the
+  // cleanup's spacing-normalised X, Y, where a sample with a wrong depth lands off its line).
+  // Repeated up to max_passes times; after the first pass only the triangles around the
+  // removed vertices are tested again: the others are the same triangles a new triangulation
+  // of the survivors would have, and passed already. Triangles whose three points share a
+  // line_id (a sliver along one laser line) are skipped; line_id (by id) may be empty.
+  // Returns the ids removed, in the order of removal.
+  std::vector<int> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& metric_point,
+                                                const std::vector<int>& line_id, double min_angle_rad,
+                                                double max_edge, int max_passes);
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
 
-// Paper section 4.3's outlier test on the Delaunay triangulation of points: for every triangle
-// whose smallest angle is below min_angle_rad (and none of whose edges is longer than
-// max_edge, in the points' units: hull slivers and bridges over gaps are no evidence), the
-// vertex at that angle is removed, at most one per triangle. Repeated up to max_passes times;
-// after the first pass the triangulation is updated by removing the vertices (CGAL keeps it
-// Delaunay) and only the triangles around the removed ones are tested again: the others are
-// the same triangles a new triangulation of the survivors would have, and passed already.
-// Triangles whose three points share a line_id (a sliver along one laser line, e.g. on the
-// convex hull) are no evidence either and are skipped; line_id may be empty.
+// The same test on a new triangulation of points (metric and triangulated plane the same).
 // Returns, per point, whether it was removed.
 std::vector<bool> RemoveSkinnyTriangleVertices(const std::vector<cv::Point2d>& points,
                                                const std::vector<int>& line_id, double min_angle_rad,

@@ -3,6 +3,7 @@
 // and output so tests, the CLI, GUI overlays and benchmarks can call it alone.
 #pragma once
 
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -15,6 +16,8 @@
 #include "lasersnap/core/rig.h"
 
 namespace lasersnap {
+
+class EditableDelaunay2D;  // delaunay_2.h
 
 // ---------------------------------------------------------------- 4.1 line extraction
 struct LineExtractionOptions {
@@ -261,6 +264,7 @@ struct Sample3D {
   int line_id = -1;
   int segment = -1;     // index into the segments, -1 for filled samples
   bool filled = false;  // created by hole filling (4.3.1)
+  bool tracked = false;  // from a peak line tracking added (LinePeak::tracked)
 };
 
 struct TriangulationOptions {
@@ -306,6 +310,11 @@ struct CleanupResult {
 // CGAL 2D Delaunay triangulation of the samples in the image; removes the vertex at the acute
 // angle of each skinny triangle (one vertex per triangle).
 CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options);
+// The same on a given Delaunay triangulation of the samples' pixels (ids = indices into
+// samples), which it edits: the removed samples leave it. triangulation is called once, after
+// the tests along the lines (it may wait for a triangulation built on another thread).
+CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const CleanupOptions& options,
+                             const std::function<EditableDelaunay2D&()>& triangulation);
 
 struct HoleFillOptions {
   bool enabled = true;
