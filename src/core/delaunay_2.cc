@@ -127,10 +127,11 @@ void EditableDelaunay2D::Insert(const cv::Point2d& p, int id) {
 }
 
 void EditableDelaunay2D::Renumber(const std::vector<int>& new_id) {
+  // Checked whole before any id changes: a bad map leaves the triangulation as it was.
   for (auto v = impl_->dt.finite_vertices_begin(); v != impl_->dt.finite_vertices_end(); ++v) {
     CV_Assert(v->info() < static_cast<int>(new_id.size()) && new_id[v->info()] >= 0);
-    v->info() = new_id[v->info()];
   }
+  for (auto v = impl_->dt.finite_vertices_begin(); v != impl_->dt.finite_vertices_end(); ++v) v->info() = new_id[v->info()];
   impl_->Index();
 }
 

@@ -16,6 +16,37 @@ namespace {
 
 constexpr double kFocalPx = 1059.9, kDepthMm = 450.0;
 
+// Faces as sorted id triples, ids mapped through id when given: triangulations compared as sets.
+std::set<std::array<int, 3>> CanonicalFaces(const std::vector<cv::Vec3i>& faces, const std::vector<int>* id = nullptr) {
+  std::set<std::array<int, 3>> out;
+  for (const cv::Vec3i& f : faces) {
+    std::array<int, 3> a = {f[0], f[1], f[2]};
+    if (id) a = {(*id)[f[0]], (*id)[f[1]], (*id)[f[2]]};
+    std::sort(a.begin(), a.end());
+    out.insert(a);
+  }
+  return out;
+}
+
+// Faces whose smallest angle, measured at the points, is below min_angle_rad and none of whose
+// edges is longer than max_edge.
+int CountSkinnyFaces(const std::vector<cv::Vec3i>& faces, const std::vector<cv::Point2d>& points, double min_angle_rad,
+                     double max_edge) {
+  int skinny = 0;
+  for (const cv::Vec3i& f : faces) {
+    const cv::Point2d p[3] = {points[f[0]], points[f[1]], points[f[2]]};
+    bool long_edge = false;
+    double smallest = CV_PI;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
+      if (std::hypot(a.x, a.y) > max_edge) long_edge = true;
+      smallest = std::min(smallest, std::acos(a.dot(b) / (std::hypot(a.x, a.y) * std::hypot(b.x, b.y))));
+    }
+    skinny += !long_edge && smallest < min_angle_rad;
+  }
+  return skinny;
+}
+
 // A flat wall at 450 mm seen by the prototype camera: 40 lines, one sample every 2 columns.
 // Every 97th sample gets the depth of a neighbouring line's plane (a wrong id moves a sample
 // along its ray, off its line in the (X, Y) plane); those are the outliers.
@@ -80,19 +111,9 @@ TEST(Cleanup, LeavesTheTriangulationOfTheKeptSamples) {
     kept.push_back(pixels[i]);
     kept_id.push_back(static_cast<int>(i));
   }
-  auto canonical = [](const std::vector<cv::Vec3i>& faces, const std::vector<int>* id) {
-    std::set<std::array<int, 3>> out;
-    for (const cv::Vec3i& f : faces) {
-      std::array<int, 3> a = {f[0], f[1], f[2]};
-      if (id) a = {(*id)[f[0]], (*id)[f[1]], (*id)[f[2]]};
-      std::sort(a.begin(), a.end());
-      out.insert(a);
-    }
-    return out;
-  };
   // The wall's pixels form a regular grid: many cocircular quadruples, each of which two
   // triangulations may split either way. Compare the vertex sets and the face counts.
-  const auto edited = canonical(dt.Faces(), nullptr), fresh = canonical(Delaunay2D(kept), &kept_id);
+  const auto edited = CanonicalFaces(dt.Faces(), nullptr), fresh = CanonicalFaces(Delaunay2D(kept), &kept_id);
   std::set<int> edited_vertices, fresh_vertices;
   for (const auto& f : edited) edited_vertices.insert(f.begin(), f.end());
   for (const auto& f : fresh) fresh_vertices.insert(f.begin(), f.end());
@@ -154,18 +175,7 @@ TEST(Cleanup, IncrementalPassesLeaveNoSkinnyTriangle) {
   const size_t n_removed = pts.size() - survivors.size();
   EXPECT_GT(n_removed, 50u);  // the jitter makes many skinny triangles: the test has teeth
   EXPECT_LT(n_removed, pts.size() / 2);
-  int skinny = 0;
-  for (const cv::Vec3i& f : Delaunay2D(survivors)) {
-    const cv::Point2d p[3] = {survivors[f[0]], survivors[f[1]], survivors[f[2]]};
-    bool long_edge = false;
-    double smallest = CV_PI;
-    for (int k = 0; k < 3; ++k) {
-      const cv::Point2d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
-      if (std::hypot(a.x, a.y) > 2.5) long_edge = true;
-      smallest = std::min(smallest, std::acos(a.dot(b) / (std::hypot(a.x, a.y) * std::hypot(b.x, b.y))));
-    }
-    skinny += !long_edge && smallest < min_angle;
-  }
+  const int skinny = CountSkinnyFaces(Delaunay2D(survivors), survivors, min_angle, 2.5);
   std::printf("%zu of %zu removed; skinny triangles left: %d\n", n_removed, pts.size(), skinny);
   EXPECT_EQ(skinny, 0);
 }
@@ -187,18 +197,7 @@ TEST(Cleanup, PassesJudgedInAnotherPlaneLeaveNoSkinnyFace) {
   const std::vector<int> removed = dt.RemoveSkinnyTriangleVertices(metric, {}, min_angle, 2.5, 20);
   EXPECT_GT(removed.size(), 50u);
   EXPECT_LT(removed.size(), image.size() / 2);
-  int skinny = 0;
-  for (const cv::Vec3i& f : dt.Faces()) {
-    const cv::Point2d p[3] = {metric[f[0]], metric[f[1]], metric[f[2]]};
-    bool long_edge = false;
-    double smallest = CV_PI;
-    for (int k = 0; k < 3; ++k) {
-      const cv::Point2d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
-      if (std::hypot(a.x, a.y) > 2.5) long_edge = true;
-      smallest = std::min(smallest, std::acos(a.dot(b) / (std::hypot(a.x, a.y) * std::hypot(b.x, b.y))));
-    }
-    skinny += !long_edge && smallest < min_angle;
-  }
+  const int skinny = CountSkinnyFaces(dt.Faces(), metric, min_angle, 2.5);
   std::printf("%zu of %zu removed; skinny faces left: %d\n", removed.size(), image.size(), skinny);
   EXPECT_EQ(skinny, 0);
 }
@@ -262,20 +261,41 @@ TEST(EditableDelaunay, EditsEqualANewTriangulation) {
     final_ids.push_back(5000 + k);
     final_pts.push_back(p);
   }
-  auto canonical = [](std::vector<cv::Vec3i> faces) {
-    std::set<std::array<int, 3>> out;
-    for (const cv::Vec3i& f : faces) {
-      std::array<int, 3> a = {f[0], f[1], f[2]};
-      std::sort(a.begin(), a.end());
-      out.insert(a);
-    }
-    return out;
-  };
   std::vector<cv::Vec3i> fresh = Delaunay2D(final_pts);
   for (cv::Vec3i& f : fresh) f = cv::Vec3i(final_ids[f[0]], final_ids[f[1]], final_ids[f[2]]);
-  const auto edited = canonical(dt.Faces());
+  const auto edited = CanonicalFaces(dt.Faces());
   EXPECT_GT(edited.size(), 3500u);
-  EXPECT_EQ(edited, canonical(fresh));
+  EXPECT_EQ(edited, CanonicalFaces(fresh));
+}
+
+// Ids chosen by the caller, then renumbered (the pipeline builds the triangulation before the
+// samples' final indices are known): the faces follow the ids, and removal finds the new ones.
+TEST(EditableDelaunay, IdsCanBeGivenAndRenumbered) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> coord(0.0, 50.0);
+  std::vector<cv::Point2d> pts(300);
+  std::vector<int> ids(300);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    pts[i] = {coord(rng), coord(rng)};
+    ids[i] = 1000 + static_cast<int>(i);
+  }
+  EditableDelaunay2D dt(pts, ids);
+  std::vector<int> renumbered(1300, -1);
+  for (int i = 0; i < 300; ++i) renumbered[1000 + i] = 2 * i;
+  dt.Renumber(renumbered);
+  dt.Remove(2 * 7);
+  dt.Remove(7);  // an id no point has (any more): ignored
+  std::vector<cv::Point2d> rest;
+  std::vector<int> rest_id;
+  for (int i = 0; i < 300; ++i) {
+    if (i == 7) continue;
+    rest.push_back(pts[i]);
+    rest_id.push_back(2 * i);
+  }
+  EXPECT_EQ(CanonicalFaces(dt.Faces(), nullptr), CanonicalFaces(Delaunay2D(rest), &rest_id));
+  // A map that leaves a point without an id is a programming error, not a silent loss.
+  EXPECT_THROW(dt.Renumber(std::vector<int>(10, 0)), cv::Exception);
+  EXPECT_EQ(CanonicalFaces(dt.Faces(), nullptr), CanonicalFaces(Delaunay2D(rest), &rest_id));  // untouched
 }
 
 }  // namespace
