@@ -81,53 +81,94 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
 }
 
 // The image-plane Delaunay triangulation of the samples, built on a second core and always the
-// same way: the untracked samples at once (along a spatial sort), then the tracked ones
-// inserted in the order of the samples. Reconstruct starts it before line tracking, from the
-// samples of the labelled lines as they are then (line tracking only adds peaks: the lines' own
-// samples stay as they were), so that it overlaps tracking, triangulation and the cleanup's
-// tests along the lines; ReconstructFromLabels starts it after triangulation. Both give the
-// same triangulation, hence the same mesh.
-struct PendingTriangulation {
-  std::future<std::unique_ptr<EditableDelaunay2D>> building;
-  std::vector<Sample3D> untracked;  // what it is built of; its ids index these
-  double start_ms = 0.0;            // time taken to start it (triangulating the samples)
+// same way, so that Reconstruct and ReconstructFromLabels (the GUI's re-run) give the same mesh:
+//  1. of every segment's untracked peaks that would be sampled if their segment were labelled
+//     (the candidates: IsSampledPeak), in the order of their pixels;
+//  2. less the candidates of unlabelled segments, in that order;
+//  3. less the candidates that did not become samples (outside the depth limits), in that order;
+//  4. renumbered to the samples' indices, and the tracked samples inserted in their order.
+// Reconstruct starts step 1 when the segments are grouped, so that it overlaps labelling, and
+// step 2 when they are labelled, so that it overlaps line tracking (which only adds peaks: the
+// candidates stay what they were); ReconstructFromLabels does steps 1 and 2 at once.
+struct SampleCandidates {
+  std::vector<float> row;           // by column, then row; the triangulation's ids index these
+  std::vector<int> first;           // column u holds row[first[u] .. first[u + 1])
+  int Find(int u, float v) const {  // index of the candidate at (u, v), -1 if none
+    if (u < 0 || u + 1 >= static_cast<int>(first.size())) return -1;
+    const auto begin = row.begin() + first[u], end = row.begin() + first[u + 1];
+    const auto it = std::lower_bound(begin, end, v);
+    return it != end && *it == v ? static_cast<int>(it - row.begin()) : -1;
+  }
 };
 
-PendingTriangulation StartTriangulation(std::vector<Sample3D> untracked) {
-  PendingTriangulation t;
-  t.untracked = std::move(untracked);
+struct PendingTriangulation {
+  std::future<std::unique_ptr<EditableDelaunay2D>> building;
+  SampleCandidates candidates;
+  std::vector<char> unlabelled;  // candidates step 2 removes (set once the labels are known)
+  double start_ms = 0.0;         // time taken on the main core to start it
+};
+
+// The candidates by column (a counting sort), each column's by row.
+SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, const Rig& rig,
+                                      const TriangulationOptions& options) {
+  const int step = SampleStepPx(options, rig);
+  SampleCandidates c;
+  int width = 0;
+  for (const Segment& s : segments) {
+    if (!s.peaks.empty()) width = std::max(width, s.last_u() + 1);
+  }
+  c.first.assign(static_cast<size_t>(width) + 1, 0);
+  auto each = [&](auto&& fn) {
+    for (const Segment& s : segments) {
+      for (const LinePeak& p : s.peaks) {
+        if (!p.tracked && p.u >= 0 && IsSampledPeak(p, step, options)) fn(p);
+      }
+    }
+  };
+  each([&](const LinePeak& p) { ++c.first[p.u + 1]; });
+  for (size_t u = 1; u < c.first.size(); ++u) c.first[u] += c.first[u - 1];
+  c.row.resize(c.first.back());
+  std::vector<int> next(c.first.begin(), c.first.end() - 1);
+  each([&](const LinePeak& p) { c.row[next[p.u]++] = p.v; });
+  for (int u = 0; u < width; ++u) std::sort(c.row.begin() + c.first[u], c.row.begin() + c.first[u + 1]);
+  return c;
+}
+
+// Step 2's list: the candidates that no labelled segment holds.
+std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const std::vector<Segment>& segments,
+                                       const Rig& rig, const TriangulationOptions& options) {
+  const int step = SampleStepPx(options, rig);
+  const int num_lines = rig.raster ? static_cast<int>(rig.raster->elevation_angles_deg.size()) : 0;
+  std::vector<char> unlabelled(candidates.row.size(), 1);
+  for (const Segment& s : segments) {
+    if (s.line_id < 0 || s.line_id >= num_lines) continue;
+    for (const LinePeak& p : s.peaks) {
+      if (p.tracked || !IsSampledPeak(p, step, options)) continue;
+      const int i = candidates.Find(p.u, p.v);
+      if (i >= 0) unlabelled[i] = 0;
+    }
+  }
+  return unlabelled;
+}
+
+std::future<std::unique_ptr<EditableDelaunay2D>> BuildCandidates(const SampleCandidates& candidates) {
   std::vector<cv::Point2d> pixels;
-  pixels.reserve(t.untracked.size());
-  for (const Sample3D& s : t.untracked) pixels.emplace_back(s.pixel[0], s.pixel[1]);
-  t.building = std::async(std::launch::async, [pixels = std::move(pixels)] {
-    return std::make_unique<EditableDelaunay2D>(pixels);
+  pixels.reserve(candidates.row.size());
+  for (int u = 0; u + 1 < static_cast<int>(candidates.first.size()); ++u) {
+    for (int i = candidates.first[u]; i < candidates.first[u + 1]; ++i) pixels.emplace_back(u, candidates.row[i]);
+  }
+  return std::async(std::launch::async, [pixels = std::move(pixels)] { return std::make_unique<EditableDelaunay2D>(pixels); });
+}
+
+std::future<std::unique_ptr<EditableDelaunay2D>> RemoveUnlabelled(std::future<std::unique_ptr<EditableDelaunay2D>> building,
+                                                                  std::vector<char> unlabelled) {
+  return std::async(std::launch::async, [building = std::move(building), unlabelled = std::move(unlabelled)]() mutable {
+    std::unique_ptr<EditableDelaunay2D> dt = building.get();
+    for (size_t i = 0; i < unlabelled.size(); ++i) {
+      if (unlabelled[i]) dt->Remove(static_cast<int>(i));
+    }
+    return dt;
   });
-  return t;
-}
-
-std::vector<Sample3D> Untracked(const std::vector<Sample3D>& samples) {
-  std::vector<Sample3D> out;
-  out.reserve(samples.size());
-  for (const Sample3D& s : samples) {
-    if (!s.tracked) out.push_back(s);
-  }
-  return out;
-}
-
-// For each of pending's samples, the index of the same sample in samples; empty if they are not
-// the untracked samples of samples, in order.
-std::vector<int> MatchUntracked(const std::vector<Sample3D>& samples, const PendingTriangulation& pending) {
-  std::vector<int> index(pending.untracked.size(), -1);
-  size_t j = 0;
-  for (size_t i = 0; i < samples.size(); ++i) {
-    if (samples[i].tracked) continue;
-    if (j == index.size()) return {};
-    const Sample3D& before = pending.untracked[j];
-    if (before.pixel != samples[i].pixel || before.segment != samples[i].segment) return {};
-    index[j++] = static_cast<int>(i);
-  }
-  if (j != index.size()) return {};
-  return index;
 }
 
 void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
@@ -153,17 +194,31 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   // filled samples are inserted after: it is then the triangulation of exactly the samples that
   // remain, which the mesh takes.
   PendingTriangulation own;
-  std::vector<int> index = started ? MatchUntracked(result.samples, *started) : std::vector<int>{};
-  if (index.empty()) {  // ReconstructFromLabels; or, were tracking to change the lines' own samples, anew
-    own = StartTriangulation(Untracked(result.samples));
-    index = MatchUntracked(result.samples, own);
+  if (!started) {
+    own.candidates = FindSampleCandidates(result.segments, rig, options.triangulation);
+    own.unlabelled = UnlabelledCandidates(own.candidates, result.segments, rig, options.triangulation);
+    own.building = RemoveUnlabelled(BuildCandidates(own.candidates), own.unlabelled);
+    started = &own;
   }
-  PendingTriangulation& pending = own.building.valid() ? own : *started;
+  // Each untracked sample's candidate; the candidates left without a sample go in step 3.
+  std::vector<int> sample_of(started->candidates.row.size(), -1);
+  bool all_found = true;
+  for (size_t i = 0; i < result.samples.size() && all_found; ++i) {
+    const Sample3D& s = result.samples[i];
+    if (s.tracked) continue;
+    const int c = started->candidates.Find(static_cast<int>(s.pixel[0]), s.pixel[1]);
+    if (c < 0 || started->unlabelled[c]) all_found = false;  // cannot happen: the same test chose both
+    else if (sample_of[c] < 0) sample_of[c] = static_cast<int>(i);
+  }
+  CV_Assert(all_found);
   std::unique_ptr<EditableDelaunay2D> dt;
   auto triangulation = [&]() -> EditableDelaunay2D& {
     if (!dt) {
-      dt = pending.building.get();
-      dt->Renumber(index);
+      dt = started->building.get();
+      for (size_t c = 0; c < sample_of.size(); ++c) {
+        if (!started->unlabelled[c] && sample_of[c] < 0) dt->Remove(static_cast<int>(c));
+      }
+      dt->Renumber(sample_of);
       for (size_t i = 0; i < result.samples.size(); ++i) {
         const Sample3D& s = result.samples[i];
         if (s.tracked) dt->Insert({s.pixel[0], s.pixel[1]}, static_cast<int>(i));
@@ -267,13 +322,19 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   }
   ReportProgress(progress, 0.25, "group segments");
   timer.Run("segments", [&] { result.segments = GroupIntoSegments(result.peaks, options.segments); });
+  // The samples' triangulation starts on the second core now (see PendingTriangulation).
+  PendingTriangulation started;
+  auto start_timing = std::chrono::steady_clock::now();
+  started.candidates = FindSampleCandidates(result.segments, rig, options.triangulation);
+  started.building = BuildCandidates(started.candidates);
+  started.start_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_timing).count();
   ReportProgress(progress, 0.35, "label lines");
   timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
-  PendingTriangulation started;
+  start_timing = std::chrono::steady_clock::now();
+  started.unlabelled = UnlabelledCandidates(started.candidates, result.segments, rig, options.triangulation);
+  started.building = RemoveUnlabelled(std::move(started.building), started.unlabelled);
+  started.start_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_timing).count();
   if (options.tracking.enabled) {
-    const auto t0 = std::chrono::steady_clock::now();
-    started = StartTriangulation(TriangulateSegments(result.segments, rig, options.triangulation));
-    started.start_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ReportProgress(progress, 0.45, "track lines");
     timer.Run("track lines", [&] {
       result.num_tracked_peaks = ExtendLabelledLines(result.segments, result.peaks, options.tracking,
@@ -285,8 +346,7 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
     if (s.line_id >= 0) seen[s.line_id] = true;
   }
   result.num_lines_found = static_cast<int>(std::count(seen.begin(), seen.end(), true));
-  FinishFromLabels(result, texture_bgr, rig, requested, progress,  // scales itself
-                   options.tracking.enabled ? &started : nullptr);
+  FinishFromLabels(result, texture_bgr, rig, requested, progress, &started);  // scales itself
   return result;
 }
 

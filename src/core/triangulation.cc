@@ -14,15 +14,27 @@ void TriangulationOptions::Check() const {
   if (!(min_profile_symmetry >= 0 && min_profile_symmetry <= 1)) ThrowUsage("profile symmetry must be in [0, 1]");
 }
 
+int SampleStepPx(const TriangulationOptions& options, const Rig& rig) {
+  return options.sample_step_px > 0 ? options.sample_step_px
+                                    : std::max(1, static_cast<int>(std::lround(2.0 * rig.camera.image_width / 640.0)));
+}
+
+bool IsSampledPeak(const LinePeak& p, int step_px, const TriangulationOptions& options) {
+  // Columns on a global grid, so neighbouring lines are sampled at the same u.
+  // A lopsided profile is a line cut by an occlusion edge (the lower lip's contour runs
+  // along line 51 of the head, hiding its upper half) or leaning on a neighbour: its
+  // centre is off the line's by up to half a pixel, 1.4 mm of depth there. Measured
+  // (0.4/0.5/0.6/0.7): clean head inlier RMS 0.103 -> 0.092/0.088/0.084/0.083 mm,
+  // coverage -0.1/-0.1/-0.3/-0.4 %; sphere, pot and planes lose at most 0.3 % at 0.5.
+  return p.u % step_px == 0 && p.symmetry >= static_cast<float>(options.min_profile_symmetry);
+}
+
 std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
                                           const TriangulationOptions& options) {
   options.Check();
   if (!rig.raster) ThrowBadInput("rig has no 'raster' section");
   const RasterParams& raster = *rig.raster;
-  const int step = options.sample_step_px > 0
-                       ? options.sample_step_px
-                       : std::max(1, static_cast<int>(std::lround(2.0 * rig.camera.image_width / 640.0)));
-  const float min_symmetry = static_cast<float>(options.min_profile_symmetry);
+  const int step = SampleStepPx(options, rig);
   std::vector<cv::Point2d> pixels;
   std::vector<std::pair<int, int>> owner;  // segment, line id
   std::vector<char> tracked;
@@ -30,14 +42,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
     const Segment& s = segments[si];
     if (s.line_id < 0 || s.line_id >= static_cast<int>(raster.elevation_angles_deg.size())) continue;
     for (const LinePeak& p : s.peaks) {
-      // Columns on a global grid, so neighbouring lines are sampled at the same u.
-      if (p.u % step != 0) continue;
-      // A lopsided profile is a line cut by an occlusion edge (the lower lip's contour runs
-      // along line 51 of the head, hiding its upper half) or leaning on a neighbour: its
-      // centre is off the line's by up to half a pixel, 1.4 mm of depth there. Measured
-      // (0.4/0.5/0.6/0.7): clean head inlier RMS 0.103 -> 0.092/0.088/0.084/0.083 mm,
-      // coverage -0.1/-0.1/-0.3/-0.4 %; sphere, pot and planes lose at most 0.3 % at 0.5.
-      if (p.symmetry < min_symmetry) continue;
+      if (!IsSampledPeak(p, step, options)) continue;
       pixels.emplace_back(p.u, p.v);
       owner.emplace_back(static_cast<int>(si), s.line_id);
       tracked.push_back(p.tracked);

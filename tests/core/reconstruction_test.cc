@@ -499,12 +499,13 @@ TEST(Reconstruction, TrackingFollowsLabelledLinesWhereTheyFade) {
   }
 }
 
-// Reconstruct starts the image triangulation before line tracking and adds the tracked samples
-// after; re-running the later stages (the GUI's path) builds it after triangulation. Both must
-// give the same cleanup and the same mesh, face for face.
+// Reconstruct starts the image triangulation before labelling, edits it while tracking and adds
+// the tracked samples after; re-running the later stages (the GUI's path) builds it after
+// triangulation. Both must give the same cleanup and the same mesh, face for face.
 TEST(Reconstruction, RerunningTheLaterStagesGivesTheSameMesh) {
   // The harsh pot at seed 2: a triangulation of all samples at once differs there (its RMS
-  // comes out 0.531 instead of 0.532 mm).
+  // comes out 0.531 instead of 0.532 mm), and so does one with the tracked samples inserted in
+  // the reverse order (checked by breaking the re-run's order on purpose).
   const auto scene = sim::MakeScene("pot");
   const sim::RasterShot shot = RenderShot(*scene, "harsh", 2);
   const ReconstructionOptions options;

@@ -283,6 +283,11 @@ struct TriangulationOptions {
 // Eq. (1)-(3) with lens undistortion; samples outside [min, max] depth are dropped.
 std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
                                           const TriangulationOptions& options);
+// TriangulateSegments' choice of peaks, before ids and depths: a labelled segment's peak is
+// triangulated when it lies on the column grid of SampleStepPx and its profile is symmetric
+// enough (the depth limits are checked after).
+int SampleStepPx(const TriangulationOptions& options, const Rig& rig);
+bool IsSampledPeak(const LinePeak& peak, int step_px, const TriangulationOptions& options);
 
 // ---------------------------------------------------------------- 4.3 cleanup + 4.3.1 holes
 struct CleanupOptions {
