@@ -211,19 +211,24 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     else if (sample_of[c] < 0) sample_of[c] = static_cast<int>(i);
   }
   CV_Assert(all_found);
+  // Steps 3 and 4 on the second core too, while the cleanup's tests along the lines run (both
+  // only read the samples).
+  std::future<std::unique_ptr<EditableDelaunay2D>> finishing =
+      std::async(std::launch::async, [&, building = std::move(started->building)]() mutable {
+        std::unique_ptr<EditableDelaunay2D> t = building.get();
+        for (size_t c = 0; c < sample_of.size(); ++c) {
+          if (!started->unlabelled[c] && sample_of[c] < 0) t->Remove(static_cast<int>(c));
+        }
+        t->Renumber(sample_of);
+        for (size_t i = 0; i < result.samples.size(); ++i) {
+          const Sample3D& s = result.samples[i];
+          if (s.tracked) t->Insert({s.pixel[0], s.pixel[1]}, static_cast<int>(i));
+        }
+        return t;
+      });
   std::unique_ptr<EditableDelaunay2D> dt;
   auto triangulation = [&]() -> EditableDelaunay2D& {
-    if (!dt) {
-      dt = started->building.get();
-      for (size_t c = 0; c < sample_of.size(); ++c) {
-        if (!started->unlabelled[c] && sample_of[c] < 0) dt->Remove(static_cast<int>(c));
-      }
-      dt->Renumber(sample_of);
-      for (size_t i = 0; i < result.samples.size(); ++i) {
-        const Sample3D& s = result.samples[i];
-        if (s.tracked) dt->Insert({s.pixel[0], s.pixel[1]}, static_cast<int>(i));
-      }
-    }
+    if (!dt) dt = finishing.get();
     return *dt;
   };
   ReportProgress(progress, 0.65, "remove outliers");

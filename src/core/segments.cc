@@ -435,11 +435,12 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   std::vector<Segment> kept;
   kept.reserve(segments.size());
   for (Segment& s : segments) {
-    if (long_enough(s)) {
-      SmoothAlongSegment(s, options.smoothing_half_window);
-      kept.push_back(std::move(s));
-    }
+    if (long_enough(s)) kept.push_back(std::move(s));
   }
+  // Each segment on its own: ranges of them on all cores.
+  cv::parallel_for_(cv::Range(0, static_cast<int>(kept.size())), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) SmoothAlongSegment(kept[i], options.smoothing_half_window);
+  });
   return kept;
 }
 
