@@ -138,10 +138,9 @@ SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, cons
 std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const std::vector<Segment>& segments,
                                        const Rig& rig, const TriangulationOptions& options) {
   const int step = SampleStepPx(options, rig);
-  const int num_lines = rig.raster ? static_cast<int>(rig.raster->elevation_angles_deg.size()) : 0;
   std::vector<char> unlabelled(candidates.row.size(), 1);
   for (const Segment& s : segments) {
-    if (s.line_id < 0 || s.line_id >= num_lines) continue;
+    if (!IsSampledSegment(s, rig)) continue;
     for (const LinePeak& p : s.peaks) {
       if (p.tracked || !IsSampledPeak(p, step, options)) continue;
       const int i = candidates.Find(p.u, p.v);

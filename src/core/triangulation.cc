@@ -14,6 +14,10 @@ void TriangulationOptions::Check() const {
   if (!(min_profile_symmetry >= 0 && min_profile_symmetry <= 1)) ThrowUsage("profile symmetry must be in [0, 1]");
 }
 
+bool IsSampledSegment(const Segment& segment, const Rig& rig) {
+  return rig.raster && segment.line_id >= 0 && segment.line_id < static_cast<int>(rig.raster->elevation_angles_deg.size());
+}
+
 int SampleStepPx(const TriangulationOptions& options, const Rig& rig) {
   return options.sample_step_px > 0 ? options.sample_step_px
                                     : std::max(1, static_cast<int>(std::lround(2.0 * rig.camera.image_width / 640.0)));
@@ -40,7 +44,7 @@ std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, 
   std::vector<char> tracked;
   for (size_t si = 0; si < segments.size(); ++si) {
     const Segment& s = segments[si];
-    if (s.line_id < 0 || s.line_id >= static_cast<int>(raster.elevation_angles_deg.size())) continue;
+    if (!IsSampledSegment(s, rig)) continue;
     for (const LinePeak& p : s.peaks) {
       if (!IsSampledPeak(p, step, options)) continue;
       pixels.emplace_back(p.u, p.v);

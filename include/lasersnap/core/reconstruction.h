@@ -283,9 +283,10 @@ struct TriangulationOptions {
 // Eq. (1)-(3) with lens undistortion; samples outside [min, max] depth are dropped.
 std::vector<Sample3D> TriangulateSegments(const std::vector<Segment>& segments, const Rig& rig,
                                           const TriangulationOptions& options);
-// TriangulateSegments' choice of peaks, before ids and depths: a labelled segment's peak is
-// triangulated when it lies on the column grid of SampleStepPx and its profile is symmetric
-// enough (the depth limits are checked after).
+// TriangulateSegments' choice of peaks, before depths: a segment is triangulated when it has a
+// line id of the rig's raster, and its peak when it lies on the column grid of SampleStepPx and
+// its profile is symmetric enough (the depth limits are checked after).
+bool IsSampledSegment(const Segment& segment, const Rig& rig);
 int SampleStepPx(const TriangulationOptions& options, const Rig& rig);
 bool IsSampledPeak(const LinePeak& peak, int step_px, const TriangulationOptions& options);
 
