@@ -9,11 +9,10 @@
 // triangulation of its own in that plane (as before) removed as many samples on every scene
 // (seed 1: 0-4 per photo on the curved scenes, 26-31 on the tilted plane), the results over
 // all scenes, presets and seeds 1-6 were equal to 0.06 % coverage and 0.001 mm RMS, and it
-// cost 3 ms at 640 px. The test is weak against
-// wrong depths: a sample that lands on a neighbouring line squeezes the angles at its new
-// neighbours, and it is their vertex that goes. Before it, a median test along each line
-// removes single-sample spikes (a speckle grain that moved one centre, or a wrong depth),
-// which do that job.
+// cost 3 ms at 640 px. The test is weak against wrong depths: a sample that lands on a
+// neighbouring line squeezes the angles at its new neighbours, and it is their vertex that
+// goes. Before it, a median test along each line removes single-sample spikes (a speckle grain
+// that moved one centre, or a wrong depth), which do that job.
 #include <algorithm>
 #include <cmath>
 #include <map>

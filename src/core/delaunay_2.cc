@@ -22,7 +22,7 @@ using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
 // curve splits cells at their middle, not their median: CGAL's range insert uses the median,
 // whose selections cost a quarter of the whole build on these few thousand samples (head at
 // 640 px, 6.7k points: 3.8 -> 3.3 ms).
-void Build(const std::vector<cv::Point2d>& points, const std::vector<int>* ids, Delaunay& dt) {
+void Build(const std::vector<cv::Point2d>& points, Delaunay& dt) {
   std::vector<Kernel::Point_2> p;
   p.reserve(points.size());
   for (const cv::Point2d& q : points) p.emplace_back(q.x, q.y);
@@ -34,7 +34,7 @@ void Build(const std::vector<cv::Point2d>& points, const std::vector<int>* ids, 
   for (const std::size_t i : order) {
     const auto before = dt.number_of_vertices();
     const Delaunay::Vertex_handle v = dt.insert(p[i], hint);
-    const int id = ids ? (*ids)[i] : static_cast<int>(i);
+    const int id = static_cast<int>(i);
     // Of duplicate points the lowest id stays, whatever the order of insertion.
     v->info() = dt.number_of_vertices() > before ? id : std::min(v->info(), id);
     hint = v->face();
@@ -71,7 +71,7 @@ int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) 
 
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
   Delaunay dt;
-  Build(points, nullptr, dt);
+  Build(points, dt);
   return FiniteFaces(dt);
 }
 
@@ -92,15 +92,7 @@ struct EditableDelaunay2D::Impl {
 };
 
 EditableDelaunay2D::EditableDelaunay2D(const std::vector<cv::Point2d>& points) : impl_(std::make_unique<Impl>()) {
-  Build(points, nullptr, impl_->dt);
-  impl_->Index();
-}
-
-EditableDelaunay2D::EditableDelaunay2D(const std::vector<cv::Point2d>& points, const std::vector<int>& ids)
-    : impl_(std::make_unique<Impl>()) {
-  CV_Assert(ids.size() == points.size());
-  for (const int id : ids) CV_Assert(id >= 0);
-  Build(points, &ids, impl_->dt);
+  Build(points, impl_->dt);
   impl_->Index();
 }
 

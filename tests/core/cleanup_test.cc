@@ -268,18 +268,19 @@ TEST(EditableDelaunay, EditsEqualANewTriangulation) {
   EXPECT_EQ(edited, CanonicalFaces(fresh));
 }
 
-// Ids chosen by the caller, then renumbered (the pipeline builds the triangulation before the
-// samples' final indices are known): the faces follow the ids, and removal finds the new ones.
-TEST(EditableDelaunay, IdsCanBeGivenAndRenumbered) {
+// Ids renumbered, twice (the pipeline builds the triangulation before the samples' final
+// indices are known): the faces follow the ids, and removal finds the new ones.
+TEST(EditableDelaunay, IdsCanBeRenumbered) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> coord(0.0, 50.0);
   std::vector<cv::Point2d> pts(300);
-  std::vector<int> ids(300);
+  std::vector<int> sparse(300);
   for (size_t i = 0; i < pts.size(); ++i) {
     pts[i] = {coord(rng), coord(rng)};
-    ids[i] = 1000 + static_cast<int>(i);
+    sparse[i] = 1000 + static_cast<int>(i);  // beyond the point count
   }
-  EditableDelaunay2D dt(pts, ids);
+  EditableDelaunay2D dt(pts);
+  dt.Renumber(sparse);
   std::vector<int> renumbered(1300, -1);
   for (int i = 0; i < 300; ++i) renumbered[1000 + i] = 2 * i;
   dt.Renumber(renumbered);

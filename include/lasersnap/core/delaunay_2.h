@@ -18,7 +18,6 @@ std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points);
 class EditableDelaunay2D {
  public:
   explicit EditableDelaunay2D(const std::vector<cv::Point2d>& points);  // ids 0 .. n-1
-  EditableDelaunay2D(const std::vector<cv::Point2d>& points, const std::vector<int>& ids);  // ids >= 0
   ~EditableDelaunay2D();
   EditableDelaunay2D(const EditableDelaunay2D&) = delete;
   EditableDelaunay2D& operator=(const EditableDelaunay2D&) = delete;
