@@ -287,37 +287,15 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
 }  // namespace
 
 namespace {
-double EstimateThresholdAndNoise(const cv::Mat& s, double* noise_out) {
+double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, double* noise_out) {
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
   // Subsample columns: the statistics need thousands of maxima, not all of them. Collected in
-  // bands of rows on all cores; only the set matters (medians and a histogram), not its order.
-  const int col_step = std::max(1, s.cols / 160);
-  const int num_bands = NumRowBands(s.rows);
-  std::vector<std::vector<float>> band_prominences(num_bands);
-  cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
-    for (int band = range.start; band < range.end; ++band) {
-      const int v0 = std::max(1, band * s.rows / num_bands), v1 = std::min(s.rows - 1, (band + 1) * s.rows / num_bands);
-      std::vector<float>& out = band_prominences[band];
-      for (int v = v0; v < v1; ++v) {
-        const float* up = s.ptr<float>(v - 1);
-        const float* mid = s.ptr<float>(v);
-        const float* down = s.ptr<float>(v + 1);
-        // The background over +-4 rows (fixed: the statistics were tuned with it) at the
-        // sampled maxima only: an erosion of the whole image would mostly go unread.
-        for (int u = 0; u < s.cols; u += col_step) {
-          if (mid[u] >= up[u] && mid[u] > down[u]) out.push_back(mid[u] - LocalBackground(s, v, u));
-        }
-      }
-    }
-  });
-  std::vector<float> prominences;
-  for (const auto& band : band_prominences) prominences.insert(prominences.end(), band.begin(), band.end());
-  if (prominences.size() < 16) {
-    if (noise_out) *noise_out = 1.25;
-    return 5.0;  // the paper's 5/255
-  }
+  // bands of rows on all cores, each maximum's histogram bin with it; only the set matters
+  // (medians and a histogram), not its order. The background is the minimum over +-4 rows
+  // (kBackgroundHalfWindow, fixed: the statistics were tuned with it).
+  CV_Assert(background.size() == s.size() && background.type() == CV_32F);
   // Otsu on a histogram of log prominences: the two populations differ by a factor, and in
   // log scale neither swamps the other however many noise maxima the background holds.
   constexpr int kBins = 128;
@@ -326,13 +304,46 @@ double EstimateThresholdAndNoise(const cv::Mat& s, double* noise_out) {
     const double x = (std::log(std::max(p, 0.25f)) - log_lo) / (log_hi - log_lo);
     return std::clamp(static_cast<int>(x * kBins), 0, kBins - 1);
   };
+  const int col_step = std::max(1, s.cols / 160);
+  const int num_bands = NumRowBands(s.rows);
+  struct Band {
+    std::vector<float> prominences;
+    std::vector<unsigned char> bins;
+    std::array<int, kBins> hist{};
+  };
+  std::vector<Band> bands(num_bands);
+  cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
+    for (int b = range.start; b < range.end; ++b) {
+      const int v0 = std::max(1, b * s.rows / num_bands), v1 = std::min(s.rows - 1, (b + 1) * s.rows / num_bands);
+      Band& out = bands[b];
+      for (int v = v0; v < v1; ++v) {
+        const float* up = s.ptr<float>(v - 1);
+        const float* mid = s.ptr<float>(v);
+        const float* down = s.ptr<float>(v + 1);
+        const float* bg = background.ptr<float>(v);
+        for (int u = 0; u < s.cols; u += col_step) {
+          if (mid[u] >= up[u] && mid[u] > down[u]) {
+            const float p = mid[u] - bg[u];
+            const int bin = bin_of(p);
+            out.prominences.push_back(p);
+            out.bins.push_back(static_cast<unsigned char>(bin));
+            ++out.hist[bin];
+          }
+        }
+      }
+    }
+  });
+  size_t count = 0;
   std::array<double, kBins> hist{};
-  std::vector<unsigned char> bins(prominences.size());
-  for (size_t i = 0; i < prominences.size(); ++i) {
-    bins[i] = static_cast<unsigned char>(bin_of(prominences[i]));
-    hist[bins[i]] += 1.0;
+  for (const Band& band : bands) {
+    count += band.prominences.size();
+    for (int i = 0; i < kBins; ++i) hist[i] += band.hist[i];
   }
-  const double total = static_cast<double>(prominences.size());
+  if (count < 16) {
+    if (noise_out) *noise_out = 1.25;
+    return 5.0;  // the paper's 5/255
+  }
+  const double total = static_cast<double>(count);
   double sum_all = 0.0;
   for (int i = 0; i < kBins; ++i) sum_all += i * hist[i];
   double w0 = 0.0, sum0 = 0.0, best_var = -1.0;
@@ -349,7 +360,11 @@ double EstimateThresholdAndNoise(const cv::Mat& s, double* noise_out) {
     }
   }
   std::vector<float> low, high;
-  for (size_t i = 0; i < prominences.size(); ++i) (bins[i] <= split ? low : high).push_back(prominences[i]);
+  for (const Band& band : bands) {
+    for (size_t i = 0; i < band.prominences.size(); ++i) {
+      (band.bins[i] <= split ? low : high).push_back(band.prominences[i]);
+    }
+  }
   auto median = [](std::vector<float>& v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return static_cast<double>(v[v.size() / 2]);
@@ -386,7 +401,7 @@ std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_beg
 
 double EstimatePeakThreshold(const cv::Mat& s) {
   CV_Assert(s.type() == CV_32F);
-  return EstimateThresholdAndNoise(s, nullptr);
+  return EstimateThresholdAndNoise(s, VerticalMinimum(s, kBackgroundHalfWindow), nullptr);
 }
 
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
@@ -489,7 +504,10 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     result.threshold_used = *options.threshold;
     noise = 0.25 * *options.threshold;
   } else {
-    result.threshold_used = EstimateThresholdAndNoise(s, &noise);
+    // The statistics' background is the +-4-row minimum; the peaks' is usually the same.
+    result.threshold_used = EstimateThresholdAndNoise(
+        s, options.background_half_window_px == kBackgroundHalfWindow ? background : VerticalMinimum(s, kBackgroundHalfWindow),
+        &noise);
   }
   result.columns.assign(laser_bgr.cols, {});
   const float threshold = static_cast<float>(result.threshold_used);
