@@ -639,8 +639,16 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   int width = 0;
   for (const Segment& s : segments) width = std::max(width, s.last_u() + 1);
 
-  // Column index: peaks of every column, top first.
+  // Column index: peaks of every column, top first. Counted first: each column's vector is
+  // allocated once.
   std::vector<std::vector<Entry>> columns(width);
+  {
+    std::vector<int> counts(width, 0);
+    for (const Segment& s : segments) {
+      for (const LinePeak& p : s.peaks) ++counts[p.u];
+    }
+    for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
+  }
   for (int si = 0; si < num_segments; ++si) {
     for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
   }

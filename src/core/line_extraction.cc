@@ -567,6 +567,12 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       });
     }
   });
+  // Counted first: each column's vector is allocated once, not grown a peak at a time.
+  std::vector<int> column_counts(laser_bgr.cols, 0);
+  for (const auto& band : band_peaks) {
+    for (const LinePeak& p : band) ++column_counts[p.u];
+  }
+  for (int u = 0; u < laser_bgr.cols; ++u) result.columns[u].reserve(column_counts[u]);
   for (const auto& band : band_peaks) {
     for (const LinePeak& p : band) result.columns[p.u].push_back(p);
   }
