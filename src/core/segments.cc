@@ -98,11 +98,10 @@ constexpr float kMaxDipRatio = 0.7f;
 constexpr float kMinValleySideOfBright = 0.3f;
 
 // The bright level of the texture under the lines: the 95th percentile of the peaks' levels.
-float BrightAlbedo(const std::vector<Segment>& segments) {
+float BrightAlbedo(const std::vector<const LinePeak*>& peaks) {
   std::vector<float> levels;
-  for (const Segment& seg : segments) {
-    for (const LinePeak& p : seg.peaks) levels.push_back(p.albedo);
-  }
+  levels.reserve(peaks.size());
+  for (const LinePeak* p : peaks) levels.push_back(p->albedo);
   if (levels.empty()) return 0.f;
   const auto k = levels.begin() + static_cast<std::ptrdiff_t>(levels.size() * 95 / 100);
   std::nth_element(levels.begin(), k, levels.end());
@@ -357,16 +356,27 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
 std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options) {
   options.Check();
   const int width = static_cast<int>(peaks.columns.size());
-  std::vector<Segment> segments;
-  // open[k]: segment index of an open chain whose last peak is at (last_u, last_v).
+  // Chains of peak indices (column by column, top first: the peaks' order in peaks.columns),
+  // linked through next_in_chain; the segments are copied out once their lengths are known.
+  std::vector<const LinePeak*> flat;
+  flat.reserve(peaks.Count());
+  for (const auto& col : peaks.columns) {
+    for (const LinePeak& p : col) flat.push_back(&p);
+  }
+  std::vector<int> next_in_chain(flat.size(), -1);
+  struct Chain {
+    int first, last, length;
+  };
+  std::vector<Chain> chains;
+  // open[k]: an open chain whose last peak is at (last_u, last_v).
   struct Open {
-    int segment;
+    int chain;
     int last_u;
     float last_v;
   };
   std::vector<Open> open, next_open;
   std::vector<int> claimed, best_for_open;  // reused by every column
-  for (int u = 0; u < width; ++u) {
+  for (int u = 0, first_index = 0; u < width; first_index += static_cast<int>(peaks.columns[u].size()), ++u) {
     const auto& col = peaks.columns[u];
     next_open.clear();
     claimed.assign(col.size(), -1);  // open index claiming peak
@@ -397,25 +407,38 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     }
     for (size_t k = 0; k < open.size(); ++k) {
       if (best_for_open[k] >= 0) {
-        const LinePeak& p = col[best_for_open[k]];
-        segments[open[k].segment].peaks.push_back(p);
-        next_open.push_back({open[k].segment, u, p.v});
+        const int index = first_index + best_for_open[k];
+        Chain& chain = chains[open[k].chain];
+        next_in_chain[chain.last] = index;
+        chain.last = index;
+        ++chain.length;
+        next_open.push_back({open[k].chain, u, flat[index]->v});
       } else if (u - open[k].last_u <= options.max_column_gap) {
         next_open.push_back(open[k]);  // bridge a short dropout of the line
       }
     }
     for (size_t j = 0; j < col.size(); ++j) {
       if (claimed[j] >= 0) continue;
-      segments.push_back(Segment{{col[j]}, -1});
-      next_open.push_back({static_cast<int>(segments.size()) - 1, u, col[j].v});
+      const int index = first_index + static_cast<int>(j);
+      chains.push_back({index, index, 1});
+      next_open.push_back({static_cast<int>(chains.size()) - 1, u, col[j].v});
     }
     std::sort(next_open.begin(), next_open.end(),
               [](const Open& a, const Open& b) { return a.last_v < b.last_v; });
     open.swap(next_open);
   }
-  // The bright level of the texture under the lines (both texture tests judge lit surfaces).
+  // The bright level of the texture under the lines (both texture tests judge lit surfaces),
+  // over all peaks: every peak is in one chain.
   const bool texture_tests = options.max_albedo_ratio > 0 || options.min_junction_albedo_ratio > 0;
-  const float bright = texture_tests ? BrightAlbedo(segments) : 0.f;
+  const float bright = texture_tests ? BrightAlbedo(flat) : 0.f;
+  // Chains too short to keep are not copied out: the texture-edge cuts only shorten them.
+  std::vector<Segment> segments;
+  for (const Chain& chain : chains) {
+    if (chain.length < options.min_segment_length_px) continue;
+    Segment& seg = segments.emplace_back();
+    seg.peaks.reserve(chain.length);
+    for (int i = chain.first; i >= 0; i = next_in_chain[i]) seg.peaks.push_back(*flat[i]);
+  }
   if (options.max_albedo_ratio > 0) {
     segments = SplitAtTextureEdges(std::move(segments), bright, options.max_albedo_ratio, options.min_valley_ratio,
                                    options.max_bridged_albedo_ratio, options.texture_window_px);
