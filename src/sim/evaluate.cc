@@ -3,11 +3,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
 
 #include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
+#include "lasersnap/core/reconstruction.h"
 
 namespace lasersnap::sim {
 
@@ -121,6 +124,60 @@ double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
     }
   }
   return total == 0 ? 0.0 : static_cast<double>(hit) / total;
+}
+
+double TrueLineCoverage(const RasterShot& shot, const Scene& scene, double min_separation_px) {
+  const cv::Mat& ids = shot.line_id;
+  std::vector<cv::Point2d> centres_px;
+  std::vector<int> centre_ids;
+  std::vector<double> column_centres;
+  for (int u = 0; u < ids.cols; u += 2) {
+    // The runs of one id down the column, on the object: their centres.
+    const size_t first = centres_px.size();
+    column_centres.clear();
+    for (int v = 0; v < ids.rows; ++v) {
+      const short id = ids.at<short>(v, u);
+      if (id < 0) continue;
+      int end = v;
+      while (end + 1 < ids.rows && ids.at<short>(end + 1, u) == id) ++end;
+      const double centre = 0.5 * (v + end);
+      column_centres.push_back(centre);
+      if (shot.object_mask.at<uchar>(static_cast<int>(std::lround(centre)), u)) {
+        centres_px.emplace_back(u, centre);
+        centre_ids.push_back(id);
+      }
+      v = end;
+    }
+    // Separation from the other lines' centres (the backdrop's too) in the column.
+    size_t kept = first;
+    for (size_t i = first; i < centres_px.size(); ++i) {
+      const auto at = std::lower_bound(column_centres.begin(), column_centres.end(), centres_px[i].y);
+      double nearest = std::numeric_limits<double>::infinity();
+      if (at != column_centres.begin()) nearest = std::min(nearest, centres_px[i].y - *(at - 1));
+      if (at + 1 < column_centres.end()) nearest = std::min(nearest, *(at + 1) - centres_px[i].y);
+      if (nearest >= min_separation_px) {
+        centres_px[kept] = centres_px[i];
+        centre_ids[kept] = centre_ids[i];
+        ++kept;
+      }
+    }
+    centres_px.resize(kept);
+    centre_ids.resize(kept);
+  }
+  const std::vector<cv::Point2d> rays = UndistortToNormalized(centres_px, shot.rig.camera);
+  std::vector<Sample3D> samples;
+  samples.reserve(rays.size());
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const std::optional<Hit> hit = scene.Intersect(cv::Vec3d(0, 0, 0), cv::Vec3d(rays[i].x, rays[i].y, 1.0));
+    if (!hit) continue;
+    Sample3D s;
+    s.point_in_cam_mm = cv::Vec3f(hit->point_in_scene_mm);
+    s.pixel = cv::Vec2f(static_cast<float>(centres_px[i].x), static_cast<float>(centres_px[i].y));
+    s.line_id = centre_ids[i];
+    samples.push_back(s);
+  }
+  if (samples.size() < 3) return 0.0;
+  return MeshCoverage(BuildMesh(samples, shot.rig, cv::Mat(), MeshOptions{}), shot, shot.rig);
 }
 
 }  // namespace lasersnap::sim

@@ -645,6 +645,33 @@ TEST(Reconstruction, PixelSettingsScaleWithTheImage) {
   EXPECT_EQ(ScaledToImage(ReconstructionOptions{}, 1600).extraction.max_line_width_px, 15.0);
 }
 
+TEST(Reconstruction, CoverageAt640IsBoundByLinesTooCloseToResolve) {
+  // Why the curved scenes fall short of 97 % coverage at 640 px: at their grazing rims the
+  // lines squeeze closer than the 3-pixel Gaussian keeps apart. A mesh of the true line
+  // centres covers them (a perfect line finder would), but one of only the centres at least
+  // 4 px from the next line does not reach 97 % on the ball; the reconstruction stays below
+  // that bound. Measured (realistic, seed 1): all lines 99.2 / 99.2 / 97.6 % (sphere / pot /
+  // head), lines >= 3 px apart 97.6 / 99.2 / 97.2 %, >= 4 px 92.4 / 98.1 / 96.1 %; the
+  // reconstruction 88.5 / 93.0 / 90.6 %.
+  for (const std::string name : {"sphere", "pot", "head"}) {
+    const auto scene = sim::MakeScene(name);
+    const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
+    const double all = sim::TrueLineCoverage(shot, *scene, 0.0), apart3 = sim::TrueLineCoverage(shot, *scene, 3.0),
+                 apart4 = sim::TrueLineCoverage(shot, *scene, 4.0);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const double reconstructed = sim::MeshCoverage(r.mesh, shot, shot.rig);
+    std::printf("%s realistic: coverage of the true lines %.2f %%, >= 3 px apart %.2f %%, >= 4 px apart %.2f %%; "
+                "reconstructed %.2f %%\n", name.c_str(), 100 * all, 100 * apart3, 100 * apart4, 100 * reconstructed);
+    EXPECT_GE(all, 0.97) << name;
+    EXPECT_LE(apart4, apart3) << name;
+    EXPECT_LE(apart3, all + 1e-9) << name;
+    EXPECT_LT(reconstructed, apart4) << name;
+    if (name == "sphere") {
+      EXPECT_LT(apart4, 0.97);
+    }
+  }
+}
+
 TEST(Reconstruction, SphereAt1600MeetsTheRealisticTargets) {
   // At 640 px the sphere's lower rim squeezes its lines 3-4 px apart, past what the 3-px
   // Gaussian resolves (coverage about 88 %); at 1600 px they are 7-10 px apart.

@@ -47,4 +47,12 @@ int TrueLineIdAtPoint(const cv::Vec3d& point_in_cam_mm, const Rig& rig);
 // precision). Returns 0 when no such pixel exists.
 double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig);
 
+// What the lines themselves allow: MeshCoverage of a mesh built (BuildMesh, default
+// MeshOptions) from the true centres of the lit runs of the object's lines (shot.line_id) in
+// every second column, each with its true id and the depth of its ray's true hit, keeping only
+// the centres at least min_separation_px (rows) from the next line centre above and below in
+// their column. With 0 every line counts: the coverage a perfect line finder would give. With
+// 4, only lines the 3-pixel Gaussian can keep apart count.
+double TrueLineCoverage(const RasterShot& shot, const Scene& scene, double min_separation_px);
+
 }  // namespace lasersnap::sim
