@@ -454,47 +454,55 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
     }
     bright = std::max(1.0f, static_cast<float>(bright_level));
   }
-  // The smoothed laser channel s and the smoothed brighter other channel, in bands of rows on
-  // all cores. Each band is computed with a halo of rows (the 5x5 albedo blur and the line
-  // blur reach that far) that is thrown away, so the result equals one whole-image pass.
-  // And, for the faint candidates, the laser channel before the Gaussian.
+  // The laser channel and the brighter other channel, normalised by the albedo, then smoothed
+  // (s, s_other), in bands of rows on all cores: first each band's rows of the normalised
+  // channels (the albedo's 5x5 blur reads two rows around the band from the texture photo), then
+  // each band's rows of their blurs, written in place; the blurs read the rows around their band
+  // from the whole normalised images (a ROI, not BORDER_ISOLATED), so the result equals one
+  // whole-image pass. The normalised laser channel is kept for the faint candidates.
   const bool faint = options.faint_threshold_ratio > 0;
-  cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F), s_unsmoothed;
-  if (faint) s_unsmoothed.create(laser_bgr.size(), CV_32F);
-  const int halo = options.gaussian_kernel_px / 2 + 2;
+  cv::Mat laser_n(laser_bgr.size(), CV_32F), other_n(laser_bgr.size(), CV_32F);
+  cv::Mat s(laser_bgr.size(), CV_32F), s_other(laser_bgr.size(), CV_32F);
   const int num_prep_bands = NumRowBands(laser_bgr.rows);
+  auto band_rows = [&](int band) {
+    return cv::Range(band * laser_bgr.rows / num_prep_bands, (band + 1) * laser_bgr.rows / num_prep_bands);
+  };
   cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
-      const int r0 = band * laser_bgr.rows / num_prep_bands, r1 = (band + 1) * laser_bgr.rows / num_prep_bands;
-      const int a0 = std::max(0, r0 - halo), a1 = std::min(laser_bgr.rows, r1 + halo);
+      const cv::Range rows = band_rows(band);
       std::vector<cv::Mat> planes;
-      cv::split(laser_bgr.rowRange(a0, a1), planes);
-      cv::Mat laser, other;
+      cv::split(laser_bgr.rowRange(rows), planes);
+      cv::Mat laser = laser_n.rowRange(rows), other = other_n.rowRange(rows), other8;
       planes[ch].convertTo(laser, CV_32F);
       // The brighter of the two other channels: white light is bright there too, a laser is not.
-      cv::max(planes[(ch + 1) % 3], planes[(ch + 2) % 3], other);
-      other.convertTo(other, CV_32F);
+      cv::max(planes[(ch + 1) % 3], planes[(ch + 2) % 3], other8);
+      other8.convertTo(other, CV_32F);
       if (normalize) {
         // Albedo in the laser's colour from the texture photo, smoothed a little more than the
         // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
+        constexpr int kAlbedoHalo = 2;  // rows the 5x5 blur reaches
+        const int a0 = std::max(0, rows.start - kAlbedoHalo), a1 = std::min(laser_bgr.rows, rows.end + kAlbedoHalo);
         cv::Mat channel8, albedo, gain;
         cv::extractChannel(texture_bgr.rowRange(a0, a1), channel8, ch);
         channel8.convertTo(albedo, CV_32F);
         cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
-        cv::max(albedo / bright, options.min_albedo_fraction, gain);
-        laser /= gain;
-        other /= gain;
+        cv::max(albedo.rowRange(rows.start - a0, rows.end - a0) / bright, options.min_albedo_fraction, gain);
+        cv::divide(laser, gain, laser);
+        cv::divide(other, gain, other);
         // Keep the 0-255 scale of the thresholds: gains only lift dark patches up to white.
         cv::min(laser, 255.0 / options.min_albedo_fraction, laser);
       }
-      cv::Mat sb, sob;
-      cv::GaussianBlur(laser, sb, kernel, 0, 0, cv::BORDER_REPLICATE);
-      cv::GaussianBlur(other, sob, kernel, 0, 0, cv::BORDER_REPLICATE);
-      sb.rowRange(r0 - a0, r1 - a0).copyTo(s.rowRange(r0, r1));
-      sob.rowRange(r0 - a0, r1 - a0).copyTo(s_other.rowRange(r0, r1));
-      if (faint) laser.rowRange(r0 - a0, r1 - a0).copyTo(s_unsmoothed.rowRange(r0, r1));
     }
   });
+  cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const cv::Range rows = band_rows(band);
+      cv::Mat sb = s.rowRange(rows), sob = s_other.rowRange(rows);
+      cv::GaussianBlur(laser_n.rowRange(rows), sb, kernel, 0, 0, cv::BORDER_REPLICATE);
+      cv::GaussianBlur(other_n.rowRange(rows), sob, kernel, 0, 0, cv::BORDER_REPLICATE);
+    }
+  });
+  const cv::Mat s_unsmoothed = faint ? laser_n : cv::Mat();
 
   LinePeaks result;
   result.image_size = laser_bgr.size();
