@@ -14,7 +14,8 @@
 namespace lasersnap {
 
 void HoleFillOptions::Check() const {
-  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) || !(max_row_mismatch_px > 0)) {
+  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) || !(max_row_mismatch_px > 0) ||
+      min_end_run_samples < 1) {
     ThrowUsage("hole filling limits must be positive");
   }
 }
@@ -50,12 +51,25 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
   std::vector<cv::Point3d> new_points;
   std::vector<int> new_ids;
   std::vector<std::pair<size_t, size_t>> gaps;  // ranges of new_points, one per bridged gap
+  // Samples consecutive along a line (at most 1.5 sampling steps apart) form a run.
+  auto consecutive = [&](const Sample3D* x, const Sample3D* y) { return std::abs(y->pixel[0] - x->pixel[0]) <= 1.5 * step; };
+  std::vector<int> run_before, run_after;  // run length ending at / starting at each sample
   for (auto& [id, pts] : lines) {
+    const size_t n = pts.size();
+    run_before.assign(n, 1);
+    run_after.assign(n, 1);
+    for (size_t k = 1; k < n; ++k) {
+      if (consecutive(pts[k - 1], pts[k])) run_before[k] = run_before[k - 1] + 1;
+    }
+    for (size_t k = n - 1; k-- > 0;) {
+      if (consecutive(pts[k], pts[k + 1])) run_after[k] = run_after[k + 1] + 1;
+    }
     for (size_t k = 0; k + 1 < pts.size(); ++k) {
       const Sample3D& a = *pts[k];
       const Sample3D& b = *pts[k + 1];
       const double du = b.pixel[0] - a.pixel[0];
       if (du <= 1.5 * step || du > options.max_gap_px) continue;
+      if (run_before[k] < options.min_end_run_samples || run_after[k + 1] < options.min_end_run_samples) continue;
       const cv::Vec3d pa(a.point_in_cam_mm), pb(b.point_in_cam_mm);
       if (cv::norm(pb - pa) > options.max_gap_mm) continue;
       if (std::abs(pb[2] - pa[2]) > options.max_depth_step_ratio * 0.5 * (pa[2] + pb[2])) continue;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
 
@@ -57,6 +58,26 @@ TEST(HoleFill, BridgesAGapAlongItsLine) {
   HoleFillOptions off;
   off.enabled = false;
   EXPECT_TRUE(FillHoles(samples, rig, off).empty());
+}
+
+TEST(HoleFill, NeedsARunOfSamplesAtEachEndOfAGap) {
+  // A lone sample between two gaps (what the cleanup left of a fragment): on the realistic
+  // head (seed 6) such ends held 5 of the 6 filled samples more than 4 mm off.
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 200, 150.0, 5);
+  AddLine(samples, rig, 220, 221, 150.0, 5);  // one sample at u = 220
+  AddLine(samples, rig, 240, 340, 150.0, 5);
+  EXPECT_TRUE(FillHoles(samples, rig, HoleFillOptions{}).empty());
+  HoleFillOptions any_end;
+  any_end.min_end_run_samples = 1;
+  EXPECT_EQ(FillHoles(samples, rig, any_end).size(), 19u);  // 200-218 and 222-238
+  // Two samples make a run: both gaps are bridged.
+  AddLine(samples, rig, 222, 223, 150.0, 5);
+  EXPECT_EQ(FillHoles(samples, rig, HoleFillOptions{}).size(), 18u);  // 200-218 and 224-238
+  HoleFillOptions bad;
+  bad.min_end_run_samples = 0;
+  EXPECT_THROW(FillHoles(samples, rig, bad), Error);
 }
 
 TEST(HoleFill, DoesNotJoinTwoLinesThatShareAnId) {

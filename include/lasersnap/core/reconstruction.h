@@ -332,6 +332,10 @@ struct HoleFillOptions {
   // bridged: they are pieces of two laser lines that labelling gave one id, about one line
   // spacing (8 px) apart, and filling would spread the error (measured on the pot's rim).
   double max_row_mismatch_px = 2.0;
+  // A gap is bridged only between runs of at least this many samples (consecutive along the
+  // line): a lone sample at a gap's end (what the cleanup left of a fragment, or a fragment a
+  // sample step long) fixes neither the line's course nor its depth there. 1 = any end.
+  int min_end_run_samples = 2;
   // Beyond the paper: a gap is bridged only where no other line's sample lies on the bridge or
   // on the wrong side of it (a nearer surface hid the line there; hole_fill.cc).
   bool require_free_place = true;
