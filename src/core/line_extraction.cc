@@ -241,6 +241,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
                                  texture_bgr.at<cv::Vec3b>(r, ur)[channel]) / 3.0f;
             darkest = std::min(darkest, level);
           }
+          col[k].rim_valley = darkest / side;
           col[k].rim_below = darkest < static_cast<float>(rim_ratio) * side;
           // The line below the rim dimmer and broader than the one above: the laser grazes it,
           // so it lies on a nearer surface's top flank, not on the far surface under a nose.

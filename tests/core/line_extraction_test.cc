@@ -481,7 +481,7 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
 // column on the face, 0.05 on the cheek, texture 93 -> 121 across). Cut there; not where the
 // texture is the same on both sides, nor along a smooth curve, nor without a texture photo.
 TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
-  auto make = [](float albedo_left, float albedo_right, bool sharp) {
+  auto make = [](float albedo_left, float albedo_right, bool sharp, float valley_at_bend = 1.f) {
     LinePeaks peaks;
     peaks.image_size = cv::Size(200, 140);
     peaks.columns.assign(200, {});
@@ -495,6 +495,7 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
       p.intensity = 150.f;
       p.width_px = 2.5f;
       p.albedo = u < 100 ? albedo_left : albedo_right;
+      if (u == 101) p.rim_valley = valley_at_bend;  // the texture dips in the gap below
       peaks.columns[u].push_back(p);
     }
     AddLitLines(peaks, 100.f, 6.f, 125.f);
@@ -520,6 +521,16 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
   SegmentOptions off;
   off.min_kink_bend = 0;
   EXPECT_EQ(pieces(make(93.f, 121.f, true), off).first, 1);
+  // Or where it bends over a dark valley of the texture right under it (a rim's crease), not a
+  // faint one, not along a smooth curve, and not with the crease test off.
+  const auto crease = pieces(make(121.f, 121.f, true, 0.93f));
+  EXPECT_EQ(crease.first, 2);
+  EXPECT_NEAR(crease.second, 99, 2);
+  EXPECT_EQ(pieces(make(121.f, 121.f, true, 0.98f)).first, 1);
+  EXPECT_EQ(pieces(make(121.f, 121.f, false, 0.93f)).first, 1);
+  SegmentOptions no_crease;
+  no_crease.max_kink_valley_ratio = 0;
+  EXPECT_EQ(pieces(make(121.f, 121.f, true, 0.93f), no_crease).first, 1);
 }
 
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic

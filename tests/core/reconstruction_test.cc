@@ -296,18 +296,23 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
 // The head's nearer surfaces (nose, lips, cheek flanks), over three noise seeds. Two cues from
 // the texture photo, where those surfaces' rims are dark (lit by the flash at a grazing angle):
 // lines are cut at a rim they run across (segments: the nose's flanks join its lines to the
-// face's at the same rows, two ids apart), and no vote is taken across a rim between two peaks
-// of a column (labelling: the gap hides an unknown number of lines). Measured ids under
-// realistic imaging, both / without the rim votes / without the cuts: seed 1 99.87/99.84/93.74,
-// seed 2 99.46/99.43/98.62, seed 3 99.58/99.30/94.13 %. (Before the lips' ambiguous patch was
-// dropped, labelling.cc AmbiguousBlocks, the rim votes were worth 6 points at seed 2; now they
-// matter under harsh imaging: at seed 2, 92.8 % with them, 86.5 % without.)
+// face's at the same rows, two ids apart; where they bend, a shallower crease is enough), and
+// no vote is taken across a rim between two peaks of a column (labelling: the gap hides an
+// unknown number of lines). Measured ids under realistic imaging, both / without the rim votes
+// / without the cuts: seed 1 99.88/99.85/99.12, seed 2 99.88/99.75/98.94, seed 3
+// 99.93/99.81/98.75 % (either kind of cut alone keeps most of it: at seed 2, 99.76 % with the
+// bends' only). (Before the lips' ambiguous patch was dropped, labelling.cc AmbiguousBlocks,
+// the rim votes were worth 6 points at seed 2; now they matter under harsh imaging: at seed 2,
+// 92.5 % with them, 86.4 % without.)
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   const auto head = sim::MakeScene("head");
   auto ids_with = [&](const std::string& preset, unsigned seed, bool cuts, bool rims) {
     const sim::RasterShot shot = RenderShot(*head, preset, seed);
     ReconstructionOptions o;
-    if (!cuts) o.segments.min_valley_ratio = 0;
+    if (!cuts) {
+      o.segments.min_valley_ratio = 0;
+      o.segments.max_kink_valley_ratio = 0;
+    }
     if (!rims) o.extraction.rim_valley_ratio = 0;
     return IdAccuracy(Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o), *head, shot.rig);
   };
@@ -408,6 +413,19 @@ OffOn MeasureOffOn(const std::string& scene_name, const std::string& preset, uns
   std::printf("%s %s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", scene_name.c_str(), preset.c_str(), seed,
               100 * over_off, 100 * over_on, 100 * ids_off, 100 * ids_on);
   return {over_off, ids_off, over_on, ids_on};
+}
+
+// Segments: at the same cheek's rim, the two lines below the one whose texture steps bend as
+// sharply but run over the rim's shading crease instead (the texture dips to 0.91-0.96 of its
+// sides right under them), and ran on two ids off. Cut there too (SplitAtKinks): > 4 mm
+// 0.245 -> 0.173 %, the last realistic photo over 0.2 % at seeds 1-6.
+TEST(Reconstruction, LinesBendingOverARimsCreaseAreCut) {
+  ReconstructionOptions off;
+  off.segments.max_kink_valley_ratio = 0.0;
+  const OffOn m = MeasureOffOn("head", "realistic", 6, off);
+  EXPECT_GT(m.over_off, 0.0022);
+  EXPECT_LE(m.over_on, 0.002);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.0004);
 }
 
 // Labelling step 1: at the ball's lower left a receding rim loses every other line, and one

@@ -71,6 +71,10 @@ struct LinePeak {
   // (the upper lip below the face). Nothing is hidden across such a gap (the camera, above the
   // source, sees more of the flank than the laser lights): the id steps by one.
   bool flank_below = false;
+  // The darkest texture level in the rows between this peak and the next one down, over the
+  // dimmer of the two peaks' levels (1 where not judged: no texture, a dark surface, the last
+  // peak of the column). rim_below is this below LineExtractionOptions::rim_valley_ratio.
+  float rim_valley = 1.f;
   // Texture photo's level in the laser channel at the peak (0-255), 0 without a texture.
   float albedo = 0.f;
   // The shorter half-width at half maximum over the longer, about the sub-pixel centre:
@@ -151,6 +155,10 @@ struct SegmentOptions {
   // min_junction_albedo_ratio is cut there: a far surface's line emerging from behind a rim,
   // met at the same row by the near one's (segments.cc, SplitAtKinks). 0 = off.
   double min_kink_bend = 0.3;
+  // ... or where the texture dips, within a few columns of the bend, into a valley right under
+  // the line darker than this share of its sides (LinePeak::rim_valley): a rim's shading
+  // crease. 0 = only the texture step.
+  double max_kink_valley_ratio = 0.96;
   // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
   int texture_window_px = 1;
   void Check() const;
