@@ -106,11 +106,12 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
-// issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), at other
-// noise seeds fragments at a cheek's outer rim sit a line or two off, and under harsh imaging
-// the chin and nose do; on sphere and pot, coverage stops short of the grazing rims, where the
-// lines squeeze closer than the 3-pixel Gaussian resolves (line tracking follows them into the
-// unsmoothed channel down to 4 px apart; 6 % of the ball's area has them closer still).
+// issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), and under
+// harsh imaging the chin, lips and nose sit lines off; on sphere and pot, coverage stops short
+// of the grazing rims, where the lines squeeze closer than the 3-pixel Gaussian resolves (line
+// tracking follows them into the unsmoothed channel down to 4 px apart; 6 % of the ball's area
+// has them closer still; see CoverageAt640IsBoundByLinesTooCloseToResolve). Under realistic
+// imaging every scene is within 0.2 % > 4 mm at noise seeds 1-6 (head 0.06-0.17 %).
 struct Bounds {
   double rms_mm, over_4mm, coverage, ids_right;
   bool meets_issue_target;
