@@ -126,6 +126,85 @@ double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
   return total == 0 ? 0.0 : static_cast<double>(hit) / total;
 }
 
+MeshSurfaceStats EvaluateMeshSurface(const Mesh& mesh, const RasterShot& shot, const Rig& rig, double threshold_mm) {
+  MeshSurfaceStats stats;
+  const int W = shot.line_id.cols, H = shot.line_id.rows;
+  if (W == 0 || H == 0) return stats;
+  std::vector<cv::Point3d> vertices(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
+  const std::vector<cv::Point2d> pixels = ProjectToPixels(vertices, rig.camera);
+  // Every pixel centre's ray (undistorted, z = 1).
+  std::vector<cv::Point2d> centres;
+  centres.reserve(static_cast<size_t>(W) * H);
+  for (int v = 0; v < H; ++v) {
+    for (int u = 0; u < W; ++u) centres.emplace_back(u, v);
+  }
+  const std::vector<cv::Point2d> rays = UndistortToNormalized(centres, rig.camera);
+  cv::Mat face_z(H, W, CV_64F, cv::Scalar(std::numeric_limits<double>::infinity()));
+  constexpr int kShift = 8;
+  constexpr double kScale = 1 << kShift;
+  cv::Mat mask;
+  for (const cv::Vec3i& f : mesh.faces) {
+    cv::Point poly[3];
+    bool ok = true;
+    for (int k = 0; k < 3 && ok; ++k) {
+      const int i = f[k];
+      ok = i >= 0 && static_cast<size_t>(i) < vertices.size() && vertices[i].z > 0.0 && std::isfinite(pixels[i].x) &&
+           std::isfinite(pixels[i].y) && std::abs(pixels[i].x) < 1e6 && std::abs(pixels[i].y) < 1e6;
+      if (ok) poly[k] = cv::Point(static_cast<int>(std::lround(pixels[i].x * kScale)), static_cast<int>(std::lround(pixels[i].y * kScale)));
+    }
+    if (!ok) continue;
+    cv::Rect box = cv::boundingRect(std::vector<cv::Point>{poly[0], poly[1], poly[2]});
+    box = cv::Rect(box.x / static_cast<int>(kScale) - 1, box.y / static_cast<int>(kScale) - 1,
+                   box.width / static_cast<int>(kScale) + 3, box.height / static_cast<int>(kScale) + 3) &
+          cv::Rect(0, 0, W, H);
+    if (box.empty()) continue;
+    mask.create(box.size(), CV_8U);
+    mask.setTo(0);
+    const cv::Point offset(box.x * static_cast<int>(kScale), box.y * static_cast<int>(kScale));
+    const cv::Point local[3] = {poly[0] - offset, poly[1] - offset, poly[2] - offset};
+    cv::fillConvexPoly(mask, local, 3, cv::Scalar(255), cv::LINE_8, kShift);
+    const cv::Vec3d a(vertices[f[0]]), b(vertices[f[1]]), c(vertices[f[2]]);
+    const cv::Vec3d n = (b - a).cross(c - a);
+    for (int y = 0; y < box.height; ++y) {
+      for (int x = 0; x < box.width; ++x) {
+        if (!mask.at<uchar>(y, x)) continue;
+        const int u = box.x + x, v = box.y + y;
+        const cv::Point2d& r = rays[static_cast<size_t>(v) * W + u];
+        const double den = n.dot(cv::Vec3d(r.x, r.y, 1.0));
+        if (std::abs(den) < 1e-12) continue;  // the face seen edge-on
+        const double z = n.dot(a) / den;
+        double& best = face_z.at<double>(v, u);
+        if (z > 0.0 && z < best) best = z;
+      }
+    }
+  }
+  size_t total = 0, right = 0, wrong = 0;
+  for (int u = 0; u < W; ++u) {
+    int top = -1, bottom = -1;
+    for (int v = 0; v < H; ++v) {
+      if (shot.line_id.at<short>(v, u) >= 0 && shot.object_mask.at<uchar>(v, u)) {
+        if (top < 0) top = v;
+        bottom = v;
+      }
+    }
+    for (int v = 0; v < H; ++v) {
+      const bool inside = top >= 0 && v >= top && v <= bottom && shot.object_mask.at<uchar>(v, u);
+      total += inside;
+      const double z = face_z.at<double>(v, u);
+      if (!std::isfinite(z)) continue;
+      const float truth = shot.depth_mm.at<float>(v, u);
+      const bool off = !std::isfinite(truth) || std::abs(z - truth) > threshold_mm;
+      if (inside) (off ? wrong : right) += 1;
+      else if (off) ++stats.wrong_outside_px;
+    }
+  }
+  if (total > 0) {
+    stats.covered_right = static_cast<double>(right) / total;
+    stats.covered_wrong = static_cast<double>(wrong) / total;
+  }
+  return stats;
+}
+
 double TrueLineCoverage(const RasterShot& shot, const Scene& scene, double min_separation_px) {
   const cv::Mat& ids = shot.line_id;
   std::vector<cv::Point2d> centres_px;

@@ -19,6 +19,7 @@ namespace {
 
 struct Metrics {
   double rms_mm = 0, max_mm = 0, over_4mm = 0, coverage = 0, ids_right = 0, texcoord_px = 0;
+  double wrong_faces = 0;  // share of the object area covered by faces more than 4 mm off
   size_t vertices = 0, samples = 0;
   int lines_found = 0;
 };
@@ -93,14 +94,15 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
   m.max_mm = stats.max_mm;
   m.over_4mm = stats.fraction_over_threshold;
   m.coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+  m.wrong_faces = sim::EvaluateMeshSurface(r.mesh, shot, shot.rig).covered_wrong;
   m.ids_right = IdAccuracy(r, *scene, shot.rig);
   m.texcoord_px = TexcoordError(r.mesh, *scene, shot.rig);
   m.vertices = r.mesh.NumVertices();
   m.samples = r.samples.size();
-  std::printf("%-13s %-9s %s rms %.3f mm  max %.2f mm  >4mm %.3f %%  coverage %.2f %%  ids %.3f %%  "
-              "texcoord %.3f px  vertices %zu\n",
+  std::printf("%-13s %-9s %s rms %.3f mm  max %.2f mm  >4mm %.3f %%  coverage %.2f %% (faces off %.2f %%)  "
+              "ids %.3f %%  texcoord %.3f px  vertices %zu\n",
               scene_name.c_str(), preset.c_str(), fill_holes ? "fill" : "open", m.rms_mm, m.max_mm,
-              100 * m.over_4mm, 100 * m.coverage, 100 * m.ids_right, m.texcoord_px, m.vertices);
+              100 * m.over_4mm, 100 * m.coverage, 100 * m.wrong_faces, 100 * m.ids_right, m.texcoord_px, m.vertices);
   return m;
 }
 
@@ -112,31 +114,35 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 // tracking follows them into the unsmoothed channel down to 4 px apart; 6 % of the ball's area
 // has them closer still; see CoverageAt640IsBoundByLinesTooCloseToResolve). Under realistic
 // imaging every scene is within 0.2 % > 4 mm at noise seeds 1-6 (head 0.06-0.17 %).
+// Beyond the issue's targets, the faces: the share of the object area covered by faces more
+// than 4 mm off the true surface (sim::EvaluateMeshSurface), guarded at the measured level. On
+// the head they are the faces that bridge the nose's and lips' occlusion edges, which no
+// vertex error shows (clean head: 0 vertices off, 0.70 % of the area on faces off).
 struct Bounds {
-  double rms_mm, over_4mm, coverage, ids_right;
+  double rms_mm, over_4mm, coverage, ids_right, wrong_faces;
   bool meets_issue_target;
 };
 
 const std::map<std::string, Bounds>& ExpectedBounds() {
   static const std::map<std::string, Bounds> bounds = {
       // clean: RMS <= 0.1 mm, no vertex off by more than 4 mm
-      {"sphere/clean", {0.1, 0.0, 0.935, 0.999, true}},
-      {"plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
-      {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, true}},
-      {"pot/clean", {0.1, 0.0, 0.95, 0.999, true}},
-      {"head/clean", {0.1, 0.0, 0.90, 0.999, true}},
+      {"sphere/clean", {0.1, 0.0, 0.935, 0.999, 0.001, true}},
+      {"plane/clean", {0.1, 0.0, 0.97, 0.999, 0.001, true}},
+      {"tilted-plane/clean", {0.1, 0.0, 0.97, 0.999, 0.001, true}},
+      {"pot/clean", {0.1, 0.0, 0.95, 0.999, 0.001, true}},
+      {"head/clean", {0.1, 0.0, 0.90, 0.999, 0.009, true}},
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
-      {"plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
-      {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, true}},
-      {"sphere/realistic", {0.4, 0.002, 0.88, 0.995, false}},
-      {"pot/realistic", {0.4, 0.002, 0.925, 0.995, false}},
-      {"head/realistic", {0.4, 0.002, 0.90, 0.995, false}},  // short on coverage only
+      {"plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
+      {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
+      {"sphere/realistic", {0.4, 0.002, 0.88, 0.995, 0.001, false}},
+      {"pot/realistic", {0.4, 0.002, 0.925, 0.995, 0.002, false}},
+      {"head/realistic", {0.4, 0.002, 0.90, 0.995, 0.006, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
-      {"plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
-      {"tilted-plane/harsh", {1.0, 0.01, 0.95, 0.99, true}},
-      {"sphere/harsh", {1.0, 0.01, 0.62, 0.98, true}},
-      {"head/harsh", {1.0, 0.13, 0.62, 0.88, false}},
-      {"pot/harsh", {1.0, 0.01, 0.54, 0.995, true}},
+      {"plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.001, true}},
+      {"tilted-plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.002, true}},
+      {"sphere/harsh", {1.0, 0.01, 0.62, 0.98, 0.006, true}},
+      {"head/harsh", {1.0, 0.13, 0.62, 0.88, 0.11, false}},
+      {"pot/harsh", {1.0, 0.01, 0.54, 0.995, 0.001, true}},
   };
   return bounds;
 }
@@ -158,6 +164,7 @@ void CheckScene(const std::string& scene, const std::string& preset) {
     EXPECT_LE(m.max_mm, 4.0) << key;
   }
   EXPECT_GE(m.coverage, b.coverage) << key;
+  EXPECT_LE(m.wrong_faces, b.wrong_faces) << key;
   EXPECT_GE(m.ids_right, b.ids_right) << key;
   EXPECT_LE(m.texcoord_px, 0.5) << key;
   EXPECT_GT(m.vertices, 2000u) << key;

@@ -118,10 +118,10 @@ TEST(Evaluate, TrueLineIdIsTheNearestPlane) {
   EXPECT_THROW(TrueLineIdAtPoint({0, 0, 450}, none), Error);
 }
 
-// A mesh of two triangles covering the columns [u0, u1) of the whole image at Z = 450.
-Mesh ScreenQuad(const Rig& rig, double u0, double u1) {
+// A mesh of two triangles covering the columns [u0, u1) of the whole image at Z = z (mm).
+Mesh ScreenQuad(const Rig& rig, double u0, double u1, double z = 450.0) {
   Mesh m;
-  const double z = 450.0, v0 = -10.0, v1 = rig.camera.image_height + 10.0;
+  const double v0 = -10.0, v1 = rig.camera.image_height + 10.0;
   auto back = [&](double u, double v) {
     return cv::Vec3f(static_cast<float>((u - rig.camera.cx()) / rig.camera.fx() * z),
                      static_cast<float>((v - rig.camera.cy()) / rig.camera.fy() * z), static_cast<float>(z));
@@ -149,4 +149,32 @@ TEST(Evaluate, MeshCoverageOfKnownMeshes) {
 }
 
 }  // namespace
+// The faces' depth per pixel against the wall's (450 mm): a quad on it is right everywhere; one
+// 10 mm in front is wrong where it covers, and one 2 mm in front is right at 4 mm but not at 1.
+TEST(Evaluate, MeshSurfaceOfKnownMeshes) {
+  Rig rig = MakePrototypeRig();
+  rig.camera.image_width = 160;
+  rig.camera.image_height = 120;
+  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() / 4, 0, 79.5, 0, rig.camera.fy() / 4, 59.5, 0, 0, 1);
+  ImagingOptions o = CleanImaging();
+  o.supersample = 1;
+  const RasterShot shot = RenderRasterShot(*MakeScene("plane"), rig, o);
+  MeshSurfaceStats on = EvaluateMeshSurface(ScreenQuad(rig, -10, 170), shot, rig);
+  EXPECT_NEAR(on.covered_right, 1.0, 1e-12);
+  EXPECT_EQ(on.covered_wrong, 0.0);
+  EXPECT_EQ(on.wrong_outside_px, 0u);
+  const MeshSurfaceStats front = EvaluateMeshSurface(ScreenQuad(rig, -10, 79.5, 440.0), shot, rig);
+  EXPECT_EQ(front.covered_right, 0.0);
+  EXPECT_NEAR(front.covered_wrong, 0.5, 0.02);
+  EXPECT_NEAR(EvaluateMeshSurface(ScreenQuad(rig, -10, 170, 448.0), shot, rig).covered_right, 1.0, 1e-12);
+  EXPECT_NEAR(EvaluateMeshSurface(ScreenQuad(rig, -10, 170, 448.0), shot, rig, 1.0).covered_wrong, 1.0, 1e-12);
+  // Where two faces cover a pixel, the nearer one is the surface seen.
+  Mesh both = ScreenQuad(rig, -10, 170);
+  const Mesh near = ScreenQuad(rig, -10, 170, 440.0);
+  for (const cv::Vec3i& f : near.faces) both.faces.push_back(f + cv::Vec3i(4, 4, 4));
+  both.vertices_mm.insert(both.vertices_mm.end(), near.vertices_mm.begin(), near.vertices_mm.end());
+  EXPECT_NEAR(EvaluateMeshSurface(both, shot, rig).covered_wrong, 1.0, 1e-12);
+  EXPECT_EQ(EvaluateMeshSurface(Mesh{}, shot, rig).covered_right, 0.0);
+}
+
 }  // namespace lasersnap::sim

@@ -47,6 +47,19 @@ int TrueLineIdAtPoint(const cv::Vec3d& point_in_cam_mm, const Rig& rig);
 // precision). Returns 0 when no such pixel exists.
 double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig);
 
+// Where the mesh's faces lie against the true surface, per pixel: each face projected as in
+// MeshCoverage, its depth at a pixel where the pixel's ray meets the face's plane (the nearest
+// face where several cover it), against the true depth there (shot.depth_mm). Faces bridging
+// an occlusion edge cover pixels whose true surface lies far behind or in front of them, which
+// the vertices' errors do not show.
+struct MeshSurfaceStats {
+  double covered_right = 0.0;  // share of MeshCoverage's object area covered within threshold
+  double covered_wrong = 0.0;  // share of that area covered more than threshold off
+  size_t wrong_outside_px = 0;  // covered pixels outside that area more than threshold off
+};
+MeshSurfaceStats EvaluateMeshSurface(const Mesh& mesh, const RasterShot& shot, const Rig& rig,
+                                     double threshold_mm = 4.0);
+
 // What the lines themselves allow: MeshCoverage of a mesh built (BuildMesh, default
 // MeshOptions) from the true centres of the lit runs of the object's lines (shot.line_id) in
 // every second column, each with its true id and the depth of its ray's true hit, keeping only
