@@ -676,9 +676,9 @@ TEST(Reconstruction, CoverageAt640IsBoundByLinesTooCloseToResolve) {
   // lines squeeze closer than the 3-pixel Gaussian keeps apart. A mesh of the true line
   // centres covers them (a perfect line finder would), but one of only the centres at least
   // 4 px from the next line does not reach 97 % on the ball; the reconstruction stays below
-  // that bound. Measured (realistic, seed 1): all lines 99.2 / 99.2 / 97.6 % (sphere / pot /
+  // that bound. Measured (realistic, seed 1): all lines 99.2 / 99.3 / 97.6 % (sphere / pot /
   // head), lines >= 3 px apart 97.6 / 99.2 / 97.2 %, >= 4 px 92.4 / 98.1 / 96.1 %; the
-  // reconstruction 88.5 / 93.0 / 90.6 %.
+  // reconstruction 88.5 / 92.7 / 90.5 %.
   for (const std::string name : {"sphere", "pot", "head"}) {
     const auto scene = sim::MakeScene(name);
     const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
