@@ -83,6 +83,28 @@ int TrueLineIdAtPoint(const cv::Vec3d& point_in_cam_mm, const Rig& rig) {
   return best;
 }
 
+namespace {
+// The object area the coverage figures count: object pixels that lie, in their column, between
+// the top-most and the bottom-most pixel lit by a laser line on the object (CV_8U, 255 there).
+cv::Mat CoverageArea(const RasterShot& shot) {
+  const int W = shot.line_id.cols, H = shot.line_id.rows;
+  cv::Mat area = cv::Mat::zeros(H, W, CV_8U);
+  for (int u = 0; u < W; ++u) {
+    int top = -1, bottom = -1;
+    for (int v = 0; v < H; ++v) {
+      if (shot.line_id.at<short>(v, u) >= 0 && shot.object_mask.at<uchar>(v, u)) {
+        if (top < 0) top = v;
+        bottom = v;
+      }
+    }
+    for (int v = std::max(top, 0); top >= 0 && v <= bottom; ++v) {
+      if (shot.object_mask.at<uchar>(v, u)) area.at<uchar>(v, u) = 255;
+    }
+  }
+  return area;
+}
+}  // namespace
+
 double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
   const int W = shot.line_id.cols, H = shot.line_id.rows;
   if (W == 0 || H == 0) return 0.0;
@@ -107,22 +129,11 @@ double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
     }
     if (ok) cv::fillConvexPoly(covered, poly, 3, cv::Scalar(255), cv::LINE_8, kShift);
   }
-  size_t total = 0, hit = 0;
-  for (int u = 0; u < W; ++u) {
-    int top = -1, bottom = -1;
-    for (int v = 0; v < H; ++v) {
-      if (shot.line_id.at<short>(v, u) >= 0 && shot.object_mask.at<uchar>(v, u)) {
-        if (top < 0) top = v;
-        bottom = v;
-      }
-    }
-    if (top < 0) continue;
-    for (int v = top; v <= bottom; ++v) {
-      if (!shot.object_mask.at<uchar>(v, u)) continue;
-      ++total;
-      if (covered.at<uchar>(v, u)) ++hit;
-    }
-  }
+  const cv::Mat area = CoverageArea(shot);
+  const size_t total = static_cast<size_t>(cv::countNonZero(area));
+  cv::Mat hit_area;
+  cv::bitwise_and(area, covered, hit_area);
+  const size_t hit = static_cast<size_t>(cv::countNonZero(hit_area));
   return total == 0 ? 0.0 : static_cast<double>(hit) / total;
 }
 
@@ -178,18 +189,12 @@ MeshSurfaceStats EvaluateMeshSurface(const Mesh& mesh, const RasterShot& shot, c
       }
     }
   }
-  size_t total = 0, right = 0, wrong = 0;
+  const cv::Mat area = CoverageArea(shot);
+  const size_t total = static_cast<size_t>(cv::countNonZero(area));
+  size_t right = 0, wrong = 0;
   for (int u = 0; u < W; ++u) {
-    int top = -1, bottom = -1;
     for (int v = 0; v < H; ++v) {
-      if (shot.line_id.at<short>(v, u) >= 0 && shot.object_mask.at<uchar>(v, u)) {
-        if (top < 0) top = v;
-        bottom = v;
-      }
-    }
-    for (int v = 0; v < H; ++v) {
-      const bool inside = top >= 0 && v >= top && v <= bottom && shot.object_mask.at<uchar>(v, u);
-      total += inside;
+      const bool inside = area.at<uchar>(v, u) != 0;
       const double z = face_z.at<double>(v, u);
       if (!std::isfinite(z)) continue;
       const float truth = shot.depth_mm.at<float>(v, u);

@@ -677,7 +677,7 @@ TEST(Reconstruction, CoverageAt640IsBoundByLinesTooCloseToResolve) {
   // centres covers them (a perfect line finder would), but one of only the centres at least
   // 4 px from the next line does not reach 97 % on the ball; the reconstruction stays below
   // that bound. Measured (realistic, seed 1): all lines 99.2 / 99.3 / 97.6 % (sphere / pot /
-  // head), lines >= 3 px apart 97.6 / 99.2 / 97.2 %, >= 4 px 92.4 / 98.1 / 96.1 %; the
+  // head), lines >= 3 px apart 97.5 / 99.2 / 97.2 %, >= 4 px 92.4 / 98.1 / 96.1 %; the
   // reconstruction 88.5 / 92.7 / 90.5 %.
   for (const std::string name : {"sphere", "pot", "head"}) {
     const auto scene = sim::MakeScene(name);

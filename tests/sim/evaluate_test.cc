@@ -131,14 +131,23 @@ Mesh ScreenQuad(const Rig& rig, double u0, double u1, double z = 450.0) {
   return m;
 }
 
-TEST(Evaluate, MeshCoverageOfKnownMeshes) {
+// The prototype rig at 160x120 and its clean shot of the wall at 450 mm.
+Rig SmallRig() {
   Rig rig = MakePrototypeRig();
   rig.camera.image_width = 160;
   rig.camera.image_height = 120;
   rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() / 4, 0, 79.5, 0, rig.camera.fy() / 4, 59.5, 0, 0, 1);
+  return rig;
+}
+RasterShot SmallWallShot(const Rig& rig) {
   ImagingOptions o = CleanImaging();
   o.supersample = 1;
-  const RasterShot shot = RenderRasterShot(*MakeScene("plane"), rig, o);
+  return RenderRasterShot(*MakeScene("plane"), rig, o);
+}
+
+TEST(Evaluate, MeshCoverageOfKnownMeshes) {
+  const Rig rig = SmallRig();
+  const RasterShot shot = SmallWallShot(rig);
   EXPECT_NEAR(MeshCoverage(ScreenQuad(rig, -10, 170), shot, rig), 1.0, 1e-12);
   EXPECT_NEAR(MeshCoverage(ScreenQuad(rig, -10, 79.5), shot, rig), 0.5, 0.02);
   EXPECT_EQ(MeshCoverage(Mesh{}, shot, rig), 0.0);
@@ -152,13 +161,8 @@ TEST(Evaluate, MeshCoverageOfKnownMeshes) {
 // The faces' depth per pixel against the wall's (450 mm): a quad on it is right everywhere; one
 // 10 mm in front is wrong where it covers, and one 2 mm in front is right at 4 mm but not at 1.
 TEST(Evaluate, MeshSurfaceOfKnownMeshes) {
-  Rig rig = MakePrototypeRig();
-  rig.camera.image_width = 160;
-  rig.camera.image_height = 120;
-  rig.camera.camera_matrix = cv::Matx33d(rig.camera.fx() / 4, 0, 79.5, 0, rig.camera.fy() / 4, 59.5, 0, 0, 1);
-  ImagingOptions o = CleanImaging();
-  o.supersample = 1;
-  const RasterShot shot = RenderRasterShot(*MakeScene("plane"), rig, o);
+  const Rig rig = SmallRig();
+  const RasterShot shot = SmallWallShot(rig);
   MeshSurfaceStats on = EvaluateMeshSurface(ScreenQuad(rig, -10, 170), shot, rig);
   EXPECT_NEAR(on.covered_right, 1.0, 1e-12);
   EXPECT_EQ(on.covered_wrong, 0.0);
