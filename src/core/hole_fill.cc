@@ -64,11 +64,11 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
     for (size_t k = n - 1; k-- > 0;) {
       if (consecutive(pts[k], pts[k + 1])) run_after[k] = run_after[k + 1] + 1;
     }
-    for (size_t k = 0; k + 1 < pts.size(); ++k) {
+    for (size_t k = 0; k + 1 < n; ++k) {
       const Sample3D& a = *pts[k];
       const Sample3D& b = *pts[k + 1];
       const double du = b.pixel[0] - a.pixel[0];
-      if (du <= 1.5 * step || du > options.max_gap_px) continue;
+      if (consecutive(&a, &b) || du > options.max_gap_px) continue;
       if (run_before[k] < options.min_end_run_samples || run_after[k + 1] < options.min_end_run_samples) continue;
       const cv::Vec3d pa(a.point_in_cam_mm), pb(b.point_in_cam_mm);
       if (cv::norm(pb - pa) > options.max_gap_mm) continue;

@@ -66,7 +66,7 @@ cv::Mat VerticalMinimum(const cv::Mat& s, int half_window) {
   return bg;
 }
 
-inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window = kBackgroundHalfWindow) {
+inline float LocalBackground(const cv::Mat& s, int v, int u, int half_window) {
   float bg = s.at<float>(v, u);
   const int v0 = std::max(0, v - half_window), v1 = std::min(s.rows - 1, v + half_window);
   for (int r = v0; r <= v1; ++r) bg = std::min(bg, s.at<float>(r, u));

@@ -108,6 +108,11 @@ struct PendingTriangulation {
   double start_ms = 0.0;         // time taken on the main core to start it
 };
 
+// A peak the triangulation is built with (step 1), whether its segment is labelled or not.
+bool IsCandidate(const LinePeak& p, int step, const TriangulationOptions& options) {
+  return !p.tracked && p.u >= 0 && IsSampledPeak(p, step, options);
+}
+
 // The candidates by column (a counting sort), each column's by row.
 SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, const Rig& rig,
                                       const TriangulationOptions& options) {
@@ -121,7 +126,7 @@ SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, cons
   auto each = [&](auto&& fn) {
     for (const Segment& s : segments) {
       for (const LinePeak& p : s.peaks) {
-        if (!p.tracked && p.u >= 0 && IsSampledPeak(p, step, options)) fn(p);
+        if (IsCandidate(p, step, options)) fn(p);
       }
     }
   };
@@ -142,7 +147,7 @@ std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const
   for (const Segment& s : segments) {
     if (!IsSampledSegment(s, rig)) continue;
     for (const LinePeak& p : s.peaks) {
-      if (p.tracked || !IsSampledPeak(p, step, options)) continue;
+      if (!IsCandidate(p, step, options)) continue;
       const int i = candidates.Find(p.u, p.v);
       if (i >= 0) unlabelled[i] = 0;
     }

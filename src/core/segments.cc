@@ -287,11 +287,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
 // Cuts a chain where its course bends (the slopes over 5w peaks before and after differ by
 // min_bend or more) and the texture under it, on a lit surface, steps by min_ratio across, or
 // dips within 3w peaks of the bend into a valley below the line (LinePeak::rim_valley at most
-// max_valley_ratio). At a rim that shifts the lines by whole spacings every line crossing it
-// bends, but the texture steps under few of them; the rim's shading crease runs across them
-// all (realistic head, seed 6: three adjacent lines bend 0.46-0.65 px per column at the left
-// cheek's rim, the texture steps 94 -> 115 under one, and dips to 0.91-0.96 of its sides under
-// the two below it, which ran on two ids off).
+// max_valley_ratio).
 // At a cheek's outer rim the face's line behind it emerges at the row where the cheek's line,
 // two ids lower, ends; the chain runs on, bending (realistic head, seed 6: slope 0.35 px per
 // column on the face, 0.05 on the cheek; texture 93 -> 121), and SplitAtOcclusionJunctions
@@ -299,6 +295,10 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
 // gradually, and a crease (where two surfaces meet without occlusion) cut by mistake costs
 // nothing but a segment: both pieces keep the same id. Measured over noise seeds 1-3 on all
 // scenes: 0-8 cuts per photo, none on the plane or sphere under clean or realistic imaging.
+// Every line crossing such a rim bends, but the texture steps under few of them; the rim's
+// shading crease runs across them all (same photo: three adjacent lines bend 0.46-0.65 px per
+// column, the texture steps 94 -> 115 under one, and dips to 0.91-0.96 of its sides under the
+// two below it, which ran on two ids off).
 // Before the smoothing (like the other cuts), on the raw sub-pixel centres.
 std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend,
                                   double max_valley_ratio, int w) {
@@ -337,13 +337,15 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
       }
       const float before = MeanAlbedo(p, best - k, best - 1), after = MeanAlbedo(p, best, best + k - 1);
       const float lo = std::min(before, after), hi = std::max(before, after);
-      // (No texture photo, no levels: no cut.)
       // Or a dark valley of the texture right under the line near the bend: the rim's crease.
-      bool crease = false;
-      for (int j = std::max(0, best - 3 * w); j <= std::min(n - 1, best + 3 * w); ++j) {
-        crease = crease || p[j].rim_valley <= max_valley_ratio;
-      }
-      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && (hi >= min_ratio * lo || crease)) {
+      auto crease = [&] {
+        for (int j = std::max(0, best - 3 * w); j <= std::min(n - 1, best + 3 * w); ++j) {
+          if (p[j].rim_valley <= max_valley_ratio) return true;
+        }
+        return false;
+      };
+      // (No texture photo, no levels: no cut.)
+      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && (hi >= min_ratio * lo || crease())) {
         cuts.push_back(best);
         i = best + k;
       } else {
