@@ -103,6 +103,26 @@ cv::Mat CoverageArea(const RasterShot& shot) {
   }
   return area;
 }
+
+// Faces are filled with cv::fillConvexPoly at this many sub-pixel bits (1/256 px vertex precision).
+constexpr int kFaceShift = 8;
+constexpr double kFaceScale = 1 << kFaceShift;
+
+// A face's image polygon (projected vertices in kFaceShift fixed point); false when a vertex is
+// missing, lies at Z <= 0 or projects off to infinity.
+bool FacePolygon(const cv::Vec3i& f, const std::vector<cv::Point3d>& vertices, const std::vector<cv::Point2d>& pixels,
+                 cv::Point poly[3]) {
+  for (int k = 0; k < 3; ++k) {
+    const int i = f[k];
+    if (i < 0 || static_cast<size_t>(i) >= vertices.size() || !(vertices[i].z > 0.0) || !std::isfinite(pixels[i].x) ||
+        !std::isfinite(pixels[i].y) || std::abs(pixels[i].x) > 1e6 || std::abs(pixels[i].y) > 1e6) {
+      return false;
+    }
+    poly[k] = cv::Point(static_cast<int>(std::lround(pixels[i].x * kFaceScale)),
+                        static_cast<int>(std::lround(pixels[i].y * kFaceScale)));
+  }
+  return true;
+}
 }  // namespace
 
 double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
@@ -111,23 +131,9 @@ double MeshCoverage(const Mesh& mesh, const RasterShot& shot, const Rig& rig) {
   cv::Mat covered = cv::Mat::zeros(H, W, CV_8U);
   std::vector<cv::Point3d> vertices(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
   const std::vector<cv::Point2d> pixels = ProjectToPixels(vertices, rig.camera);
-  constexpr int kShift = 8;
-  constexpr double kScale = 1 << kShift;
   for (const cv::Vec3i& f : mesh.faces) {
-    bool ok = true;
     cv::Point poly[3];
-    for (int k = 0; k < 3; ++k) {
-      const int i = f[k];
-      if (i < 0 || static_cast<size_t>(i) >= vertices.size() || !(vertices[i].z > 0.0) ||
-          !std::isfinite(pixels[i].x) || !std::isfinite(pixels[i].y) ||
-          std::abs(pixels[i].x) > 1e6 || std::abs(pixels[i].y) > 1e6) {
-        ok = false;
-        break;
-      }
-      poly[k] = cv::Point(static_cast<int>(std::lround(pixels[i].x * kScale)),
-                          static_cast<int>(std::lround(pixels[i].y * kScale)));
-    }
-    if (ok) cv::fillConvexPoly(covered, poly, 3, cv::Scalar(255), cv::LINE_8, kShift);
+    if (FacePolygon(f, vertices, pixels, poly)) cv::fillConvexPoly(covered, poly, 3, cv::Scalar(255), cv::LINE_8, kFaceShift);
   }
   const cv::Mat area = CoverageArea(shot);
   const size_t total = static_cast<size_t>(cv::countNonZero(area));
@@ -151,29 +157,20 @@ MeshSurfaceStats EvaluateMeshSurface(const Mesh& mesh, const RasterShot& shot, c
   }
   const std::vector<cv::Point2d> rays = UndistortToNormalized(centres, rig.camera);
   cv::Mat face_z(H, W, CV_64F, cv::Scalar(std::numeric_limits<double>::infinity()));
-  constexpr int kShift = 8;
-  constexpr double kScale = 1 << kShift;
+  constexpr int kScale = 1 << kFaceShift;
   cv::Mat mask;
   for (const cv::Vec3i& f : mesh.faces) {
     cv::Point poly[3];
-    bool ok = true;
-    for (int k = 0; k < 3 && ok; ++k) {
-      const int i = f[k];
-      ok = i >= 0 && static_cast<size_t>(i) < vertices.size() && vertices[i].z > 0.0 && std::isfinite(pixels[i].x) &&
-           std::isfinite(pixels[i].y) && std::abs(pixels[i].x) < 1e6 && std::abs(pixels[i].y) < 1e6;
-      if (ok) poly[k] = cv::Point(static_cast<int>(std::lround(pixels[i].x * kScale)), static_cast<int>(std::lround(pixels[i].y * kScale)));
-    }
-    if (!ok) continue;
+    if (!FacePolygon(f, vertices, pixels, poly)) continue;
     cv::Rect box = cv::boundingRect(std::vector<cv::Point>{poly[0], poly[1], poly[2]});
-    box = cv::Rect(box.x / static_cast<int>(kScale) - 1, box.y / static_cast<int>(kScale) - 1,
-                   box.width / static_cast<int>(kScale) + 3, box.height / static_cast<int>(kScale) + 3) &
+    box = cv::Rect(box.x / kScale - 1, box.y / kScale - 1, box.width / kScale + 3, box.height / kScale + 3) &
           cv::Rect(0, 0, W, H);
     if (box.empty()) continue;
     mask.create(box.size(), CV_8U);
     mask.setTo(0);
-    const cv::Point offset(box.x * static_cast<int>(kScale), box.y * static_cast<int>(kScale));
+    const cv::Point offset(box.x * kScale, box.y * kScale);
     const cv::Point local[3] = {poly[0] - offset, poly[1] - offset, poly[2] - offset};
-    cv::fillConvexPoly(mask, local, 3, cv::Scalar(255), cv::LINE_8, kShift);
+    cv::fillConvexPoly(mask, local, 3, cv::Scalar(255), cv::LINE_8, kFaceShift);
     const cv::Vec3d a(vertices[f[0]]), b(vertices[f[1]]), c(vertices[f[2]]);
     const cv::Vec3d n = (b - a).cross(c - a);
     for (int y = 0; y < box.height; ++y) {
