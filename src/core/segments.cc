@@ -109,6 +109,35 @@ float BrightAlbedo(const std::vector<const LinePeak*>& peaks) {
   return *k;
 }
 
+// Splits every segment at its cuts (peak indices, increasing), in order: segment i's pieces
+// follow segment i - 1's. Segments without cuts are moved, not copied.
+std::vector<Segment> SplitAtCuts(std::vector<Segment> segments, std::vector<std::vector<int>>& cuts) {
+  std::vector<Segment> out;
+  out.reserve(segments.size());
+  for (size_t si = 0; si < segments.size(); ++si) {
+    if (cuts[si].empty()) {
+      out.push_back(std::move(segments[si]));
+      continue;
+    }
+    const auto& p = segments[si].peaks;
+    int start = 0;
+    cuts[si].push_back(static_cast<int>(p.size()));
+    for (int c : cuts[si]) {
+      out.push_back(Segment{{p.begin() + start, p.begin() + c}, -1});
+      start = c;
+    }
+  }
+  return out;
+}
+
+// Calls find(i) for every segment index on all cores (each segment's cuts on its own).
+template <typename Find>
+void ForEachSegment(size_t num, Find&& find) {
+  cv::parallel_for_(cv::Range(0, static_cast<int>(num)), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) find(i);
+  });
+}
+
 // Cuts a chain where the mean texture level of the two peaks before a step and the two after
 // it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
 // cut), where the line fades at the step, or where the texture has a narrow valley there
@@ -117,12 +146,10 @@ float BrightAlbedo(const std::vector<const LinePeak*>& peaks) {
 // columns) are w times those of a 640-pixel photo: rims and edges are w times as wide.
 std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float bright, double max_ratio,
                                          double valley_ratio, double bridge_ratio, int w) {
-  std::vector<Segment> out;
-  out.reserve(segments.size());
-  for (Segment& seg : segments) {
-    const auto& p = seg.peaks;
+  std::vector<std::vector<int>> cuts(segments.size());
+  ForEachSegment(segments.size(), [&](int si) {
+    const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
-    int start = 0;
     for (int i = 2 * w; i + 2 * w - 1 < n; ++i) {
       const float before = 0.5f * (p[i - 2 * w].albedo + p[i - w].albedo);
       const float after = 0.5f * (p[i + w - 1].albedo + p[i + 2 * w - 1].albedo);
@@ -162,18 +189,12 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
       const bool bridged = p[i].u - p[i - 1].u > 1;
       if (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo) dip = true;
       if ((lo > 0.f && hi > max_ratio * lo) || dip) {
-        out.push_back(Segment{{p.begin() + start, p.begin() + i}, -1});
-        start = i;
+        cuts[si].push_back(i);
         i += 2 * w - 1;  // the next steps share these peaks
       }
     }
-    if (start == 0) {
-      out.push_back(std::move(seg));
-    } else {
-      out.push_back(Segment{{p.begin() + start, p.end()}, -1});
-    }
-  }
-  return out;
+  });
+  return SplitAtCuts(std::move(segments), cuts);
 }
 
 // The texture level of a segment's peaks from..to (inclusive, clamped), averaged.
@@ -224,7 +245,12 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   std::vector<int> above(total, -1), below(total, -1);
   for (int u = 0; u < width; ++u) {
     const auto first = by_column.begin() + column_start[u], last = by_column.begin() + column_start[u + 1];
-    std::sort(first, last, [](const auto& x, const auto& y) { return x.first < y.first; });
+    for (auto it = first + 1; it < last; ++it) {  // a few dozen per column: insertion sort
+      const auto e = *it;
+      auto j = it;
+      for (; j != first && e.first < (j - 1)->first; --j) *j = *(j - 1);
+      *j = e;
+    }
     for (auto it = first; it != last; ++it) {
       if (it != first) above[it->second] = segment_of[(it - 1)->second];
       if (it + 1 != last) below[it->second] = segment_of[(it + 1)->second];
@@ -233,7 +259,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   auto solid = [&](int s) { return s >= 0 && static_cast<int>(segments[s].peaks.size()) >= min_neighbour; };
   // All cuts are found first: the neighbours' extents are read from the segments as they came.
   std::vector<std::vector<int>> cuts(num);
-  for (int si = 0; si < num; ++si) {
+  ForEachSegment(segments.size(), [&](int si) {
     const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
     if (n >= 2 * window) {
@@ -265,23 +291,8 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         i = c + window;
       }
     }
-  }
-  std::vector<Segment> out;
-  out.reserve(segments.size());
-  for (size_t si = 0; si < segments.size(); ++si) {
-    if (cuts[si].empty()) {
-      out.push_back(std::move(segments[si]));
-      continue;
-    }
-    const auto& p = segments[si].peaks;
-    int start = 0;
-    cuts[si].push_back(static_cast<int>(p.size()));
-    for (int c : cuts[si]) {
-      out.push_back(Segment{{p.begin() + start, p.begin() + c}, -1});
-      start = c;
-    }
-  }
-  return out;
+  });
+  return SplitAtCuts(std::move(segments), cuts);
 }
 
 // Cuts a chain where its course bends (the slopes over 5w peaks before and after differ by
@@ -302,20 +313,15 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
 // Before the smoothing (like the other cuts), on the raw sub-pixel centres.
 std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend,
                                   double max_valley_ratio, int w) {
-  std::vector<Segment> out;
-  out.reserve(segments.size());
   const int k = 5 * w;
-  // Prefix sums of u, v, u^2 and u v (u relative to the segment's first column): each window's
-  // least-squares slope in constant time.
-  std::vector<std::array<double, 4>> sums;
-  for (Segment& seg : segments) {
-    const auto& p = seg.peaks;
+  std::vector<std::vector<int>> all_cuts(segments.size());
+  ForEachSegment(segments.size(), [&](int si) {
+    const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
-    if (n < 2 * k) {
-      out.push_back(std::move(seg));
-      continue;
-    }
-    sums.assign(n + 1, {0.0, 0.0, 0.0, 0.0});
+    if (n < 2 * k) return;
+    // Prefix sums of u, v, u^2 and u v (u relative to the segment's first column): each
+    // window's least-squares slope in constant time.
+    std::vector<std::array<double, 4>> sums(n + 1, {0.0, 0.0, 0.0, 0.0});
     for (int i = 0; i < n; ++i) {
       const double u = p[i].u - p[0].u, v = p[i].v;
       sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
@@ -324,7 +330,7 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
       return static_cast<float>(SlopeFromSums(b - a, sums[b][0] - sums[a][0], sums[b][1] - sums[a][1],
                                               sums[b][2] - sums[a][2], sums[b][3] - sums[a][3]));
     };
-    std::vector<int> cuts;
+    std::vector<int>& cuts = all_cuts[si];
     auto bend = [&](int i) { return std::abs(slope(i - k, i) - slope(i, i + k)); };
     for (int i = k; i + k <= n; ++i) {
       if (bend(i) < min_bend) continue;
@@ -352,18 +358,8 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
         i = best;
       }
     }
-    if (cuts.empty()) {
-      out.push_back(std::move(seg));
-      continue;
-    }
-    int start = 0;
-    cuts.push_back(n);
-    for (int c : cuts) {
-      out.push_back(Segment{{p.begin() + start, p.begin() + c}, -1});
-      start = c;
-    }
-  }
-  return out;
+  });
+  return SplitAtCuts(std::move(segments), all_cuts);
 }
 
 }  // namespace
