@@ -199,6 +199,19 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     for (size_t i = 0; i < peaks.size(); i += scale) {
       const LinePeak& p = peaks[i];
       const auto& col = columns[p.u];
+      // p's depth under the ids around its own, each computed once.
+      std::array<double, 2 * kMaxOffset + 3> z_row;
+      std::array<char, 2 * kMaxOffset + 3> z_known{};
+      const int z_base = id - kMaxOffset - 1;
+      auto depth_here = [&](int line) {
+        const int k = line - z_base;
+        if (k < 0 || k >= static_cast<int>(z_row.size())) return depth(p.v, line);
+        if (!z_known[k]) {
+          z_row[k] = depth(p.v, line);
+          z_known[k] = 1;
+        }
+        return z_row[k];
+      };
       // The two nearest trusted peaks above p in its column, and below.
       std::array<Near, 2> above{}, below{};
       int num_above = 0, num_below = 0;
@@ -236,7 +249,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         const double z_above = num_above == 2 ? along(above[1], above[0], p.v) : above[0].z;
         const double z_below = num_below == 2 ? along(below[0], below[1], p.v) : below[0].z;
         const int i0 = std::clamp(id, 0, num_lines - 2);
-        const double line_step = std::abs(depth(p.v, i0 + 1) - depth(p.v, i0));
+        const double line_step = std::abs(depth_here(i0 + 1) - depth_here(i0));
         if (std::abs(z_above - z_below) > line_step) {
           edge = true;
           z_expected = z_above;
@@ -249,8 +262,8 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         const int i = id + k;
         if (i < 0 || i >= num_lines || i <= above_id || i >= below_id) continue;  // lines never cross
         any = true;
-        const double z = depth(p.v, i);
-        const double step = std::abs(depth(p.v, i + 1 < num_lines ? i + 1 : i - 1) - z);
+        const double z = depth_here(i);
+        const double step = std::abs(depth_here(i + 1 < num_lines ? i + 1 : i - 1) - z);
         if (std::abs(z - z_expected) < 0.5 * step || (edge && std::abs(z - z_other) < 0.5 * step)) {
           ++votes.agree[k + kMaxOffset];
         }
@@ -652,8 +665,15 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int si = 0; si < num_segments; ++si) {
     for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
   }
+  // Sorted by row. A column holds a few dozen entries: insertion sort takes a third less time
+  // than std::sort there.
   for (auto& c : columns) {
-    std::sort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
+    for (size_t i = 1; i < c.size(); ++i) {
+      const Entry e = c[i];
+      size_t j = i;
+      for (; j > 0 && e.v < c[j - 1].v; --j) c[j] = c[j - 1];
+      c[j] = e;
+    }
   }
 
   // Reference column (the paper): the column crossing the most segments.
@@ -672,24 +692,38 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     for (const LinePeak& p : s.peaks) height = std::max(height, static_cast<int>(p.v) + 1);
   }
   const int cells_x = width / kCell + 1, cells_y = height / kCell + 1;
-  std::vector<std::vector<float>> cell_gaps(static_cast<size_t>(cells_x) * cells_y);
-  for (int u = 0; u < width; ++u) {
-    const auto& c = columns[u];
-    for (size_t k = 0; k + 1 < c.size(); ++k) {
-      const float gap = c[k + 1].v - c[k].v;
-      if (gap > 0.6 * nominal && gap < 1.45 * nominal) {
-        const int cy = static_cast<int>(0.5f * (c[k].v + c[k + 1].v)) / kCell;
-        cell_gaps[static_cast<size_t>(cy) * cells_x + u / kCell].push_back(gap);
+  // The single-step gaps of every cell in one array (counted first, then filled): a vector per
+  // cell grown a gap at a time cost more than the medians.
+  const size_t num_cells = static_cast<size_t>(cells_x) * cells_y;
+  std::vector<int> cell_first(num_cells + 1, 0);
+  auto each_gap = [&](auto&& fn) {
+    for (int u = 0; u < width; ++u) {
+      const auto& c = columns[u];
+      for (size_t k = 0; k + 1 < c.size(); ++k) {
+        const float gap = c[k + 1].v - c[k].v;
+        if (gap > 0.6 * nominal && gap < 1.45 * nominal) {
+          const int cy = static_cast<int>(0.5f * (c[k].v + c[k + 1].v)) / kCell;
+          fn(static_cast<size_t>(cy) * cells_x + u / kCell, gap);
+        }
       }
     }
+  };
+  each_gap([&](size_t cell, float) { ++cell_first[cell + 1]; });
+  for (size_t i = 0; i < num_cells; ++i) cell_first[i + 1] += cell_first[i];
+  std::vector<float> gaps(cell_first.back());
+  {
+    std::vector<int> fill(cell_first.begin(), cell_first.end() - 1);
+    each_gap([&](size_t cell, float gap) { gaps[fill[cell]++] = gap; });
   }
+  auto cell_count = [&](size_t i) { return static_cast<size_t>(cell_first[i + 1] - cell_first[i]); };
   constexpr size_t kMinCellGaps = 8;
-  std::vector<float> cell_spacing(cell_gaps.size(), static_cast<float>(nominal));
-  for (size_t i = 0; i < cell_gaps.size(); ++i) {
-    auto& g = cell_gaps[i];
-    if (g.size() >= kMinCellGaps) {
-      std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
-      cell_spacing[i] = g[g.size() / 2];
+  std::vector<float> cell_spacing(num_cells, static_cast<float>(nominal));
+  for (size_t i = 0; i < num_cells; ++i) {
+    const size_t count = cell_count(i);
+    if (count >= kMinCellGaps) {
+      const auto first = gaps.begin() + cell_first[i];
+      std::nth_element(first, first + count / 2, first + count);
+      cell_spacing[i] = first[count / 2];
     }
   }
   // Where a receding rim loses every other line (the lower left of the ball), a cell can hold
@@ -704,12 +738,12 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     for (int cy = 0; cy < cells_y; ++cy) {
       for (int cx = 0; cx < cells_x; ++cx) {
         const size_t i = static_cast<size_t>(cy) * cells_x + cx;
-        if (cell_gaps[i].size() < kMinCellGaps) continue;
+        if (cell_count(i) < kMinCellGaps) continue;
         around.clear();
         for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
           for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
             const size_t j = static_cast<size_t>(y) * cells_x + x;
-            if (j != i && cell_gaps[j].size() >= kMinCellGaps) around.push_back(cell_spacing[j]);
+            if (j != i && cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
           }
         }
         if (around.size() < 3) continue;
@@ -917,8 +951,11 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       // The pattern of the normal equations is the same in every iteration (only the weights
       // change): the fill-reducing ordering and symbolic analysis are done once.
       Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+      Eigen::SparseMatrix<double> a(n, n);
+      std::vector<Eigen::Triplet<double>> triplets;
+      std::vector<double*> slot;  // where each triplet's value lands in a, after the first pass
       for (int iter = 0; iter < 12; ++iter) {
-        std::vector<Eigen::Triplet<double>> triplets;
+        triplets.clear();
         Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
         for (int i = 0; i < n; ++i) {
           for (const Neighbour& nb : graph[m[i]]) {
@@ -943,9 +980,16 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           triplets.emplace_back(i, i, 1e-6);
           rhs[i] += 1e-6 * x[i];
         }
-        Eigen::SparseMatrix<double> a(n, n);
-        a.setFromTriplets(triplets.begin(), triplets.end());
-        if (iter == 0) solver.analyzePattern(a);
+        if (iter == 0) {
+          a.setFromTriplets(triplets.begin(), triplets.end());
+          for (const auto& t : triplets) slot.push_back(&a.coeffRef(t.row(), t.col()));
+          solver.analyzePattern(a);
+        } else {
+          // Same pattern, new weights: summed into place in the triplets' order, as
+          // setFromTriplets sums duplicates, without its sorting.
+          std::fill(a.valuePtr(), a.valuePtr() + a.nonZeros(), 0.0);
+          for (size_t k = 0; k < triplets.size(); ++k) *slot[k] += triplets[k].value();
+        }
         solver.factorize(a);
         if (solver.info() != Eigen::Success) break;
         const Eigen::VectorXd next = solver.solve(rhs);
