@@ -214,9 +214,19 @@ float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
 // flank lines above and below it end there while the face's begin. Left joined, the long
 // segment takes the face's id and pulls the flank's lines one or two ids off. The neighbours
 // must be solid lines (8 peaks at 640 px): fragments under noise come and go anywhere.
+// At a mouth's corner the lip's line k meets the cheek's line k + 1 at the same row; under
+// harsh imaging the lines around it fade there, so the old neighbour may end up to 10 columns
+// before the new one begins (or overlap it by 2), and the lip's colour fades over several
+// columns off that point: the cut then goes to the texture's steepest step near it. Measured on
+// the harsh head, noise seeds 1-6: at 1280 px > 4 mm 0.16-3.53 % -> 0.14-0.33 % (seeds 5 and 6
+// had the lips one id off), at 1600 px 0.17-3.66 % -> 0.17-0.68 % (seed 1); at 640 px no
+// scene's figures moved by more than 0.04 % (vertices > 4 mm) or 0.6 % (coverage).
 // Windows are w times those of a 640-pixel photo.
 std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, float bright, double min_ratio, int w) {
   const int window = 4 * w, min_neighbour = 8 * w;
+  // The old neighbour may end up to 10 columns (at 640 px) before the new one begins, or run on
+  // 2 columns past it; a cut moved to the texture's step leaves pieces of 16 peaks at least.
+  const int max_gap = 10 * w, max_overlap = 2 * w, min_piece = 16 * w;
   const int num = static_cast<int>(segments.size());
   int width = 0;
   std::vector<int> offset(num + 1, 0);  // peak i of segment s is flat index offset[s] + i
@@ -275,18 +285,41 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         auto switches = [&](int old_one, int new_one) {
           if (old_one == new_one || !solid(old_one) || !solid(new_one)) return false;
           const int u_end = segments[old_one].last_u(), u_start = segments[new_one].first_u();
-          return u_end < p[i + window - 1].u && u_start > p[i - window].u && u_start >= u_end - 1 && u_start <= u_end + 5 * w;
+          return u_end < p[i + window - 1].u && u_start > p[i - window].u && u_start >= u_end - 1 - max_overlap &&
+                 u_start <= u_end + max_gap;
         };
         const bool above_switches = switches(a1, a2), below_switches = switches(b1, b2);
         if (!above_switches && !below_switches) continue;
         const int u_start = std::min(above_switches ? segments[a2].first_u() : INT32_MAX,
                                      below_switches ? segments[b2].first_u() : INT32_MAX);
+        const int u_end = std::max(above_switches ? segments[a1].last_u() : INT32_MIN,
+                                   below_switches ? segments[b1].last_u() : INT32_MIN);
         int c = i - window + 1;
         while (c < i + window - 1 && p[c].u < u_start) ++c;
         // The texture steps across, on lit surfaces: on a dark patch its noise steps as much.
-        const float before = MeanAlbedo(p, c - 6 * w, c - 3 * w), after = MeanAlbedo(p, c + 2 * w, c + 5 * w);
-        const float lo = std::min(before, after), hi = std::max(before, after);
-        if (lo < kMinValleySideOfBright * bright || hi < min_ratio * lo) continue;
+        auto texture_steps = [&](int at) {
+          const float before = MeanAlbedo(p, at - 6 * w, at - 3 * w), after = MeanAlbedo(p, at + 2 * w, at + 5 * w);
+          const float lo = std::min(before, after), hi = std::max(before, after);
+          return lo >= kMinValleySideOfBright * bright && hi >= min_ratio * lo;
+        };
+        // Where the neighbours end and begin a few columns from the texture's step (at a mouth's
+        // corner the lip's colour fades over several columns), the cut goes to the steepest step
+        // between them, if both pieces stay long enough to be labelled on their own.
+        if (!texture_steps(c)) {
+          const int from_u = std::min(u_end, u_start) - 6 * w, to_u = std::max(u_end, u_start) + 2 * w;
+          float steepest = 0.f;
+          int at = -1;
+          for (int k = std::max(6 * w, i - window - 20 * w); k < std::min(n - 5 * w, i + window + 20 * w); ++k) {
+            if (p[k].u < from_u || p[k].u > to_u) continue;
+            const float before = MeanAlbedo(p, k - 6 * w, k - 3 * w), after = MeanAlbedo(p, k + 2 * w, k + 5 * w);
+            const float ratio = std::max(before, after) / std::max(1e-3f, std::min(before, after));
+            if (ratio > steepest) steepest = ratio, at = k;
+          }
+          const int prev = cuts[si].empty() ? 0 : cuts[si].back();
+          if (at >= 0 && at - prev >= min_piece && n - at >= min_piece) c = at;
+          if (!texture_steps(c)) continue;
+        }
+        if (!cuts[si].empty() && c <= cuts[si].back()) continue;
         cuts[si].push_back(c);
         i = c + window;
       }

@@ -307,9 +307,10 @@ TEST(Reconstruction, TheNoseUndersideKeepsItsIdsAtTheDepthEdge) {
 // face's at the same rows, two ids apart; where they bend, a shallower crease is enough), and
 // no vote is taken across a rim between two peaks of a column (labelling: the gap hides an
 // unknown number of lines). Measured ids under realistic imaging, both / without the rim votes
-// / without the cuts: seed 1 99.88/99.85/99.12, seed 2 99.88/99.75/98.94, seed 3
-// 99.93/99.81/98.75 % (either kind of cut alone keeps most of it: at seed 2, 99.76 % with the
-// bends' only). (Before the lips' ambiguous patch was dropped, labelling.cc AmbiguousBlocks,
+// / without the cuts: seed 1 99.88/99.85/99.69, seed 2 99.90/99.76/98.95, seed 3
+// 99.93/99.78/99.35 % (either kind of cut alone keeps most of it: at seed 2, 99.76 % with the
+// bends' only; since the junction cuts reach the texture's step at a mouth's corner, they
+// also keep most of it at seed 1, where the rim cuts were worth 0.76 points before). (Before the lips' ambiguous patch was dropped, labelling.cc AmbiguousBlocks,
 // the rim votes were worth 6 points at seed 2; now they matter under harsh imaging: at seed 2,
 // 92.5 % with them, 86.4 % without.)
 TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
@@ -328,7 +329,7 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
     const double both = ids_with("realistic", seed, true, true);
     EXPECT_GE(both, 0.99) << "seed " << seed;
     EXPECT_LE(ids_with("realistic", seed, true, false), both) << "seed " << seed;
-    EXPECT_LT(ids_with("realistic", seed, false, true), both - 0.005) << "seed " << seed;
+    EXPECT_LT(ids_with("realistic", seed, false, true), both - 0.001) << "seed " << seed;
   }
   EXPECT_LT(ids_with("harsh", 2, true, false), ids_with("harsh", 2, true, true) - 0.03);
 }
@@ -636,11 +637,12 @@ namespace {
 
 // A scene rendered by the prototype rig at another width (supersampled twice), reconstructed
 // with the default options; the figures printed and returned.
-Metrics MeasureAtWidth(const std::string& scene_name, const std::string& preset, int width) {
+Metrics MeasureAtWidth(const std::string& scene_name, const std::string& preset, int width, unsigned seed = 1) {
   const Rig rig = MakePrototypeRig(width);
   const auto scene = sim::MakeScene(scene_name);
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 2;
+  imaging.seed = seed;
   const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
   // Options scaled by the caller are used as they are, not scaled a second time.
@@ -718,6 +720,19 @@ TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   const ReconstructionOptions scaled = ScaledToImage(ReconstructionOptions{}, 1280);
   EXPECT_EQ(scaled.segments.texture_window_px, 2);
   EXPECT_EQ(scaled.extraction.min_shadow_rows, 12);
+}
+
+TEST(Reconstruction, HeadAt1280KeepsItsLipsOnTheirIdsUnderHarshImaging) {
+  // At a mouth's corner the lip's line meets the cheek's next one at the same row; under harsh
+  // imaging the lines around it fade, and the lip's colour fades over several columns beside
+  // the point where they end and begin. Before the junction cut allowed for both (segments.cc,
+  // SplitAtOcclusionJunctions), the chain ran on from cheek to lip and took the lips one id
+  // off: > 4 mm 3.45 and 3.53 %, ids 96.8 and 96.7 % at these two seeds.
+  for (const unsigned seed : {5u, 6u}) {
+    const Metrics m = MeasureAtWidth("head", "harsh", 1280, seed);
+    EXPECT_LE(m.over_4mm, 0.01) << "seed " << seed;   // measured 0.14 and 0.17 %
+    EXPECT_GE(m.ids_right, 0.995) << "seed " << seed;  // measured 99.85 and 99.82 %
+  }
 }
 
 }  // namespace
