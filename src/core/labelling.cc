@@ -39,6 +39,7 @@
 
 #include <Eigen/Sparse>
 
+#include "insertion_sort.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
@@ -665,15 +666,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int si = 0; si < num_segments; ++si) {
     for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
   }
-  // Sorted by row. A column holds a few dozen entries: insertion sort takes a third less time
-  // than std::sort there.
   for (auto& c : columns) {
-    for (size_t i = 1; i < c.size(); ++i) {
-      const Entry e = c[i];
-      size_t j = i;
-      for (; j > 0 && e.v < c[j - 1].v; --j) c[j] = c[j - 1];
-      c[j] = e;
-    }
+    InsertionSort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
   }
 
   // Reference column (the paper): the column crossing the most segments.

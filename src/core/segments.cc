@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "insertion_sort.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
 
@@ -255,12 +256,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   std::vector<int> above(total, -1), below(total, -1);
   for (int u = 0; u < width; ++u) {
     const auto first = by_column.begin() + column_start[u], last = by_column.begin() + column_start[u + 1];
-    for (auto it = first + 1; it < last; ++it) {  // a few dozen per column: insertion sort
-      const auto e = *it;
-      auto j = it;
-      for (; j != first && e.first < (j - 1)->first; --j) *j = *(j - 1);
-      *j = e;
-    }
+    InsertionSort(first, last, [](const auto& x, const auto& y) { return x.first < y.first; });
     for (auto it = first; it != last; ++it) {
       if (it != first) above[it->second] = segment_of[(it - 1)->second];
       if (it + 1 != last) below[it->second] = segment_of[(it + 1)->second];
@@ -296,10 +292,14 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
                                    below_switches ? segments[b1].last_u() : INT32_MIN);
         int c = i - window + 1;
         while (c < i + window - 1 && p[c].u < u_start) ++c;
-        // The texture steps across, on lit surfaces: on a dark patch its noise steps as much.
-        auto texture_steps = [&](int at) {
+        // The texture's levels before and after peak at (lower, higher), and whether it steps
+        // there, on lit surfaces: on a dark patch its noise steps as much.
+        auto sides = [&](int at) {
           const float before = MeanAlbedo(p, at - 6 * w, at - 3 * w), after = MeanAlbedo(p, at + 2 * w, at + 5 * w);
-          const float lo = std::min(before, after), hi = std::max(before, after);
+          return std::make_pair(std::min(before, after), std::max(before, after));
+        };
+        auto texture_steps = [&](int at) {
+          const auto [lo, hi] = sides(at);
           return lo >= kMinValleySideOfBright * bright && hi >= min_ratio * lo;
         };
         // Where the neighbours end and begin a few columns from the texture's step (at a mouth's
@@ -311,15 +311,14 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
           int at = -1;
           for (int k = std::max(6 * w, i - window - 20 * w); k < std::min(n - 5 * w, i + window + 20 * w); ++k) {
             if (p[k].u < from_u || p[k].u > to_u) continue;
-            const float before = MeanAlbedo(p, k - 6 * w, k - 3 * w), after = MeanAlbedo(p, k + 2 * w, k + 5 * w);
-            const float ratio = std::max(before, after) / std::max(1e-3f, std::min(before, after));
+            const auto [lo, hi] = sides(k);
+            const float ratio = hi / std::max(1e-3f, lo);
             if (ratio > steepest) steepest = ratio, at = k;
           }
           const int prev = cuts[si].empty() ? 0 : cuts[si].back();
           if (at >= 0 && at - prev >= min_piece && n - at >= min_piece) c = at;
           if (!texture_steps(c)) continue;
         }
-        if (!cuts[si].empty() && c <= cuts[si].back()) continue;
         cuts[si].push_back(c);
         i = c + window;
       }
