@@ -63,6 +63,9 @@ void LabelOptions::Check() const {
   if (!(min_moved_fragment_coverage >= 0.0 && min_moved_fragment_coverage <= 1.0)) {
     ThrowUsage("min moved fragment coverage must be in [0, 1]");
   }
+  if (!(dark_vote_albedo_ratio == 0.0 || dark_vote_albedo_ratio > 1.0)) {
+    ThrowUsage("dark vote albedo ratio must be 0 (off) or above 1");
+  }
   if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
     ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
@@ -111,6 +114,40 @@ int WidthScale(const Rig& rig) { return std::max(1, static_cast<int>(std::lround
 // The first peak of a column (sorted by row) at or below row v.
 std::vector<Entry>::const_iterator FirstAtOrBelow(const std::vector<Entry>& col, float v) {
   return std::lower_bound(col.begin(), col.end(), v, [](const Entry& e, float row) { return e.v < row; });
+}
+
+// Step 1's peaks of a column: all of them, less those on a patch of texture more than `ratio`
+// times darker than the column's brightest peak. Dividing by the albedo lifts the noise there
+// as much as the line, and under a dim laser their centres sit up to half a spacing off (see
+// step 7): a chain of votes through them (bright, dark, dark, bright) miscounts the lines of
+// the patch, and every line beyond it moves with the count. Without them the lines on either
+// side vote across the patch directly, counting its hidden lines in spacings (the pot's dark
+// band, harsh imaging over six seeds, with the cell fill of the spacing below: > 4 mm mean
+// 0.32 -> 0.16 %, worst 0.77 -> 0.75 %; with the photos rendered at 2x supersampling instead
+// of 3x, the body below the band came out one id off at three seeds: worst 68 -> 0.15 %). The
+// patch's own peaks are placed as islands between those lines (step 3) and checked on the
+// lattice (step 7); the price is a little of the band (realistic pot coverage 92.6 -> 91.8 %).
+// The ratio stays well above a face's lips (about 3x darker than the skin: at 3 the clean
+// head's lips came out one id off), whose lines their own votes place.
+// A kept peak whose next one down is dropped loses its gap flags: they describe that gap, not
+// the one across the patch.
+const std::vector<Entry>& VotingPeaks(const std::vector<Entry>& column, double ratio, std::vector<Entry>& bright_only) {
+  if (ratio <= 0) return column;
+  float brightest = 0.f;
+  for (const Entry& e : column) brightest = std::max(brightest, e.albedo);
+  const float limit = brightest / static_cast<float>(ratio);
+  auto dark = [limit](const Entry& e) { return e.albedo > 0.f && e.albedo <= limit; };
+  if (std::none_of(column.begin(), column.end(), dark)) return column;
+  bright_only.clear();
+  for (size_t k = 0; k < column.size(); ++k) {
+    if (dark(column[k])) continue;
+    bright_only.push_back(column[k]);
+    if (k + 1 < column.size() && dark(column[k + 1])) {
+      Entry& e = bright_only.back();
+      e.shadow_below = e.rim_below = e.flank_below = false;
+    }
+  }
+  return bright_only;
 }
 
 // Nominal image spacing (px) between line i and i+1 on a fronto-parallel surface at a = 0:
@@ -748,6 +785,33 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
     cell_spacing = std::move(halved);
   }
+  // A cell with too few single-step gaps of its own (a dark band's dim lines, a fragmented rim)
+  // takes the median of its measured neighbours, for the same reason; the rig's nominal spacing
+  // only where none is measured. On the pot's shoulder (8 px between lines, nominal 5.8) the
+  // nominal spacing counted a gap of one line as two above the dark band (harsh imaging, seeds
+  // 1-6, photos rendered at 2x supersampling: worst > 4 mm 3.6 % without this, 0.15 % with it;
+  // at 3x, the harsh ball's mean 0.11 -> 0.01 %).
+  {
+    std::vector<float> filled = cell_spacing;
+    std::vector<float> around;
+    for (int cy = 0; cy < cells_y; ++cy) {
+      for (int cx = 0; cx < cells_x; ++cx) {
+        const size_t i = static_cast<size_t>(cy) * cells_x + cx;
+        if (cell_count(i) >= kMinCellGaps) continue;
+        around.clear();
+        for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
+          for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
+            const size_t j = static_cast<size_t>(y) * cells_x + x;
+            if (cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
+          }
+        }
+        if (around.empty()) continue;
+        std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
+        filled[i] = around[around.size() / 2];
+      }
+    }
+    cell_spacing = std::move(filled);
+  }
   auto spacing_at = [&](int u, float v) {
     const int cx = std::clamp(u / kCell, 0, cells_x - 1);
     const int cy = std::clamp(static_cast<int>(v) / kCell, 0, cells_y - 1);
@@ -778,8 +842,9 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     edge_ends.push_back({a, b});
     return edges.emplace_back();
   };
+  std::vector<Entry> bright_only;
   for (int u = 0; u < width; ++u) {
-    const auto& c = columns[u];
+    const std::vector<Entry>& c = VotingPeaks(columns[u], options.dark_vote_albedo_ratio, bright_only);
     for (size_t k = 0; k + 1 < c.size(); ++k) {
       int n = steps_for_gap(u, c[k].v, c[k + 1].v);
       // Squeezed spacing (a surface seen at a grazing angle, like the rim of a ball) falls

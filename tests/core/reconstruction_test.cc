@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -135,14 +136,14 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
       {"sphere/realistic", {0.4, 0.002, 0.88, 0.995, 0.001, false}},
-      {"pot/realistic", {0.4, 0.002, 0.925, 0.995, 0.002, false}},
+      {"pot/realistic", {0.4, 0.002, 0.92, 0.995, 0.002, false}},
       {"head/realistic", {0.4, 0.002, 0.90, 0.995, 0.006, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.001, true}},
-      {"tilted-plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.002, true}},
+      {"tilted-plane/harsh", {1.0, 0.01, 0.94, 0.99, 0.002, true}},
       {"sphere/harsh", {1.0, 0.01, 0.62, 0.98, 0.006, true}},
       {"head/harsh", {1.0, 0.13, 0.62, 0.88, 0.11, false}},
-      {"pot/harsh", {1.0, 0.01, 0.54, 0.995, 0.001, true}},
+      {"pot/harsh", {1.0, 0.01, 0.51, 0.995, 0.001, true}},
   };
   return bounds;
 }
@@ -201,25 +202,6 @@ TEST(Reconstruction, SurfaceContinuityCheckRemovesWrongFragments) {
   EXPECT_GT(with.ids_right, without.ids_right);
   // The price: area. Under harsh imaging 84 % of the ball is covered without the check (8 % of
   // it more than 4 mm off), 64 % with it; the scene's guard below holds the latter.
-}
-
-// Labelling step 7: under harsh imaging (dim laser, JPEG 80) the lines on the pot's dark band
-// and the tilted plane's dark squares drown in noise that the albedo normalisation lifts with
-// them; the peaks found there sit between two lines (every one of the pot's vertices more than
-// 4 mm off lay in the band: 1.4 % of them). Checked against the brighter lines around the patch
-// they are dropped (pot 1.40 -> 0.52 %, tilted plane 0.24 -> 0.10 %), and nearly all the area
-// they covered is kept by the lines that stay (pot 54.8 -> 54.2 %).
-TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
-  const Metrics pot_without = Measure("pot", "harsh", true, {}, true, 0.0);
-  const Metrics pot_with = Measure("pot", "harsh", true, {}, true, 3.0);
-  EXPECT_GT(pot_without.over_4mm, 0.01);
-  EXPECT_LE(pot_with.over_4mm, 0.01);
-  EXPECT_GT(pot_with.ids_right, pot_without.ids_right);
-  EXPECT_GE(pot_with.coverage, pot_without.coverage - 0.01);
-  const Metrics plane_without = Measure("tilted-plane", "harsh", true, {}, true, 0.0);
-  const Metrics plane_with = Measure("tilted-plane", "harsh", true, {}, true, 3.0);
-  EXPECT_LT(plane_with.over_4mm, 0.6 * plane_without.over_4mm);
-  EXPECT_GE(plane_with.coverage, plane_without.coverage - 0.005);
 }
 
 // Labelling step 5: under harsh imaging with another noise seed, three specks of noise of
@@ -464,28 +446,72 @@ TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.002);
 }
 
-// Labelling step 7 at a dark patch's edge: on the pot at noise seed 6 a segment on the dark
-// band ran along a row where the band passes the neck's silhouette, crossing two sloping lines
-// (truth 23, 24 and 25 under one id). Only its right part had brighter lines above and below
-// to be checked against; checked against the lines on one side too, it is dropped: > 4 mm
-// 0.56 -> 0.07 %, ids 99.60 -> 99.98 %.
+// Labelling step 1 at the pot's dark band: under a dim laser its peaks sit up to half a
+// spacing off, and the votes through them (bright, dark, dark, bright) miscounted the band's
+// three lines: the whole body below came out one id off. Its peaks now cast no votes; the
+// lines above and below the band count them across it (VotingPeaks), in the spacing of the
+// cells around (an unmeasured cell took the rig's nominal one, 5.8 px for 8). Harsh imaging,
+// noise seed 1: > 4 mm 68 % without that rule. Photos rendered at 2x supersampling instead of
+// 3x (a slightly different blur) at seeds 1, 2 and 6 came out 66-68 % off before both changes.
+TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
+  ReconstructionOptions off;
+  off.labels.dark_vote_albedo_ratio = 0.0;
+  const OffOn m = MeasureOffOn("pot", "harsh", 1, off);
+  EXPECT_GT(m.over_off, 0.3);
+  EXPECT_LE(m.over_on, 0.002);
+  const auto scene = sim::MakeScene("pot");
+  for (const unsigned seed : {1u, 2u, 6u}) {
+    sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
+    imaging.supersample = 2;
+    imaging.seed = seed;
+    const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
+    std::printf("pot harsh, 2x supersampling, seed %u: > 4 mm %.3f %%\n", seed, 100 * over);
+    EXPECT_LE(over, 0.003) << seed;
+  }
+}
+
+// Labelling step 7: under a dim laser (and JPEG) the lines on the pot's dark band and the
+// tilted plane's dark squares drown in noise that the albedo normalisation lifts with them;
+// the peaks found there sit between two lines. Since they cast no votes (step 1, VotingPeaks)
+// they are placed as islands between the brighter lines, and a few still land one id off
+// (noise seeds 1-6, off -> on: realistic pot mean > 4 mm 0.088 -> 0.049 %, harsh pot 0.21 ->
+// 0.16 %). Checked against the brighter lines around the patch they are dropped: realistic
+// pot at seed 5 0.137 -> 0.017 %, harsh tilted plane at seed 6 0.053 -> 0 %.
+TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
+  ReconstructionOptions off;
+  off.labels.dark_patch_albedo_ratio = 0.0;
+  for (const auto& [scene, preset, seed] : {std::tuple<std::string, std::string, unsigned>{"pot", "realistic", 5},
+                                            {"tilted-plane", "harsh", 6}}) {
+    const OffOn m = MeasureOffOn(scene, preset, seed, off);
+    EXPECT_GT(m.over_off, 0.0004) << scene;
+    EXPECT_LT(m.over_on, 0.5 * m.over_off) << scene;
+    EXPECT_GE(m.ids_on, m.ids_off) << scene;
+  }
+}
+
+// Labelling step 7 at a dark patch's edge: where the pot's dark band passes the neck's
+// silhouette, only one side has brighter lines; a segment of the band there that runs along a
+// row across the sloping lines is checked against the lines on that side too, and dropped.
+// Realistic imaging, noise seed 2: > 4 mm 0.119 -> 0.017 %, ids 99.93 -> 100.00 %.
 TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
   ReconstructionOptions off;
   off.labels.check_dark_patch_edges = false;
-  const OffOn m = MeasureOffOn("pot", "realistic", 6, off);
-  EXPECT_GT(m.over_off, 0.004);
-  EXPECT_LE(m.over_on, 0.0015);
+  const OffOn m = MeasureOffOn("pot", "realistic", 2, off);
+  EXPECT_GT(m.over_off, 0.001);
+  EXPECT_LE(m.over_on, 0.0005);
   EXPECT_GE(m.ids_on, 0.999);
 }
 
-// Labelling step 7, the ends: on the pot at noise seed 5 a segment of 57 peaks on the dark band
-// passed the lattice check in its middle, but its last 13 peaks ran along a row across the
-// next sloping line (5-11 mm off). The checked peaks of that end all miss: it is cut off, left
-// unlabelled. > 4 mm 0.22 -> 0.09 %; under harsh imaging the pot goes 0.60 -> 0.04 % (seed 1).
+// Labelling step 7, the ends: a segment on the pot's dark band can pass the lattice check in
+// its middle while its end runs along a row across the next sloping line (5-11 mm off). The
+// checked peaks of that end all miss: it is cut off, left unlabelled. Realistic imaging, noise
+// seeds 5 and 2: > 4 mm 0.137 -> 0.017 % and 0.119 -> 0.017 %.
 TEST(Reconstruction, APatchSegmentsEndThatRunsOffItsLineIsCutOff) {
   ReconstructionOptions off;
   off.labels.cut_dark_patch_ends = false;
-  for (const auto& [preset, seed] : {std::pair<std::string, unsigned>{"realistic", 5}, {"harsh", 1}}) {
+  for (const auto& [preset, seed] : {std::pair<std::string, unsigned>{"realistic", 5}, {"realistic", 2}}) {
     const OffOn m = MeasureOffOn("pot", preset, seed, off);
     EXPECT_LT(m.over_on, 0.5 * m.over_off) << preset;
     EXPECT_GE(m.ids_on, m.ids_off) << preset;

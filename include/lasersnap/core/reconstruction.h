@@ -235,6 +235,10 @@ struct LabelOptions {
   // border agree with its ids by less than this share of their weight is dropped
   // (labelling.cc, AmbiguousBlocks). 0 = off.
   double min_patch_border_agreement = 0.8;
+  // Beyond the paper: peaks on a texture more than this factor darker than the brightest peak of
+  // their column cast no votes in step 1; the lines around the patch vote across it instead,
+  // and its own lines are placed between them (labelling.cc, VotingPeaks). 0 = off.
+  double dark_vote_albedo_ratio = 5.0;
   // Beyond the paper: segments on a texture more than this factor darker than the lines above
   // and below them must sit a whole number of lines from those lines, else they are dropped
   // (noise lifted by the albedo normalisation; labelling.cc, step 7). 0 = off.
