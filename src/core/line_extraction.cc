@@ -292,20 +292,28 @@ double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, do
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
   // population (split by Otsu) and put the threshold well above it.
-  // Subsample columns: the statistics need thousands of maxima, not all of them. Collected in
-  // bands of rows on all cores, each maximum's histogram bin with it; only the set matters
-  // (medians and a histogram), not its order. The background is the minimum over +-4 rows
-  // (kBackgroundHalfWindow, fixed: the statistics were tuned with it).
+  // Subsample rows: the statistics need thousands of maxima, not all of them. Whole rows, not
+  // columns: a column every few floats still loads every cache line of every row (at 1280 px
+  // that pass took 1.5 ms, the most of any step of the extraction). A line's peak row crosses
+  // the sampled rows in a share of its columns as large as the sampling's, so neither
+  // population is favoured. Collected in bands of rows on all cores, each maximum's histogram
+  // bin with it; only the set matters (medians and a histogram), not its order. The
+  // background is the minimum over +-4 rows (kBackgroundHalfWindow, fixed: the statistics
+  // were tuned with it).
   CV_Assert(background.size() == s.size() && background.type() == CV_32F);
   // Otsu on a histogram of log prominences: the two populations differ by a factor, and in
   // log scale neither swamps the other however many noise maxima the background holds.
   constexpr int kBins = 128;
-  const double log_lo = std::log(0.25), log_hi = std::log(256.0);
-  auto bin_of = [&](float p) {
-    const double x = (std::log(std::max(p, 0.25f)) - log_lo) / (log_hi - log_lo);
-    return std::clamp(static_cast<int>(x * kBins), 0, kBins - 1);
+  // Bin i holds prominences from 0.25 * 1024^(i / kBins) up: found among the bins' lower edges
+  // by bisection, not by a logarithm per maximum (a third of this pass's time).
+  std::array<float, kBins> lower_edge;
+  for (int i = 0; i < kBins; ++i) lower_edge[i] = static_cast<float>(0.25 * std::pow(1024.0, static_cast<double>(i) / kBins));
+  auto bin_of = [&](float p) {  // the last bin whose lower edge is at most p; bin 0 below all
+    int i = 0;
+    for (int step = kBins / 2; step >= 1; step /= 2) i += step * (lower_edge[i + step] <= p);
+    return i;
   };
-  const int col_step = std::max(1, s.cols / 160);
+  const int row_step = std::max(1, s.cols / 160);
   const int num_bands = NumRowBands(s.rows);
   struct Band {
     std::vector<float> prominences;
@@ -317,19 +325,26 @@ double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, do
     for (int b = range.start; b < range.end; ++b) {
       const int v0 = std::max(1, b * s.rows / num_bands), v1 = std::min(s.rows - 1, (b + 1) * s.rows / num_bands);
       Band& out = bands[b];
-      for (int v = v0; v < v1; ++v) {
+      for (int v = v0 + (row_step - v0 % row_step) % row_step; v < v1; v += row_step) {
         const float* up = s.ptr<float>(v - 1);
         const float* mid = s.ptr<float>(v);
         const float* down = s.ptr<float>(v + 1);
         const float* bg = background.ptr<float>(v);
-        for (int u = 0; u < s.cols; u += col_step) {
-          if (mid[u] >= up[u] && mid[u] > down[u]) {
-            const float p = mid[u] - bg[u];
-            const int bin = bin_of(p);
-            out.prominences.push_back(p);
-            out.bins.push_back(static_cast<unsigned char>(bin));
-            ++out.hist[bin];
-          }
+        // Branch-free: about a third of the noise's pixels are maxima, in no order a branch
+        // predictor could learn. Every pixel's prominence is written, and kept if it is one.
+        const size_t first = out.prominences.size();
+        out.prominences.resize(first + s.cols);
+        float* kept = out.prominences.data() + first;
+        size_t n = 0;
+        for (int u = 0; u < s.cols; ++u) {
+          kept[n] = mid[u] - bg[u];
+          n += (mid[u] >= up[u]) & (mid[u] > down[u]);
+        }
+        out.prominences.resize(first + n);
+        for (size_t i = first; i < first + n; ++i) {
+          const int bin = bin_of(out.prominences[i]);
+          out.bins.push_back(static_cast<unsigned char>(bin));
+          ++out.hist[bin];
         }
       }
     }
