@@ -191,8 +191,10 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   };
   for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) forget(name);
   ReportProgress(progress, 0.55, "triangulate");
+  const auto triangulate_start = std::chrono::steady_clock::now();
   timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
-  if (started) result.stage_ms.back().second += started->start_ms;
+  const size_t triangulate_stage = result.stage_ms.size() - 1;
+  const double handed_in_ms = started ? started->start_ms : 0.0;  // Reconstruct's part, done earlier
   CheckWorkingVolume(result, rig, options.labels);
   // The cleanup judges the triangulation's triangles and removes the outliers from it, and the
   // filled samples are inserted after: it is then the triangulation of exactly the samples that
@@ -230,6 +232,11 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
         }
         return t;
       });
+  // The stage's time includes handing the triangulation to the second core (the candidates,
+  // the samples' map, the thread): about 0.3 ms at 640 px that no stage counted before.
+  result.stage_ms[triangulate_stage].second =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - triangulate_start).count() +
+      handed_in_ms;
   std::unique_ptr<EditableDelaunay2D> dt;
   auto triangulation = [&]() -> EditableDelaunay2D& {
     if (!dt) dt = finishing.get();
