@@ -101,11 +101,23 @@ struct SampleCandidates {
   }
 };
 
+// Steps 3 and 4's input: each candidate's sample (-1: none) and the tracked samples.
+struct TriangulationFinish {
+  std::vector<int> sample_of;
+  std::vector<std::pair<cv::Point2d, int>> tracked;  // pixel, sample index
+};
+
+// One thread does steps 1-4 in turn, handed each step's input by promise: a thread per step
+// cost 46 us each to start and join on this VM (0.15 ms of the main core's time per photo).
 struct PendingTriangulation {
+  // First, so that it is destroyed last: the promises below, destroyed unset when a stage
+  // throws, end the task (broken promise) before this future's destructor waits for it.
   std::future<std::unique_ptr<EditableDelaunay2D>> building;
   SampleCandidates candidates;
   std::vector<char> unlabelled;  // candidates step 2 removes (set once the labels are known)
   double start_ms = 0.0;         // time taken on the main core to start it
+  std::promise<std::vector<char>> unlabelled_ready;
+  std::promise<TriangulationFinish> finish_ready;
 };
 
 // A peak the triangulation is built with (step 1), whether its segment is labelled or not.
@@ -155,22 +167,27 @@ std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const
   return unlabelled;
 }
 
-std::future<std::unique_ptr<EditableDelaunay2D>> BuildCandidates(const SampleCandidates& candidates) {
+// Starts the task of steps 1-4 on the second core; steps 2-4 wait for their promises.
+void StartTriangulation(PendingTriangulation& pending) {
   std::vector<cv::Point2d> pixels;
-  pixels.reserve(candidates.row.size());
+  pixels.reserve(pending.candidates.row.size());
+  const SampleCandidates& candidates = pending.candidates;
   for (int u = 0; u + 1 < static_cast<int>(candidates.first.size()); ++u) {
     for (int i = candidates.first[u]; i < candidates.first[u + 1]; ++i) pixels.emplace_back(u, candidates.row[i]);
   }
-  return std::async(std::launch::async, [pixels = std::move(pixels)] { return std::make_unique<EditableDelaunay2D>(pixels); });
-}
-
-std::future<std::unique_ptr<EditableDelaunay2D>> RemoveUnlabelled(std::future<std::unique_ptr<EditableDelaunay2D>> building,
-                                                                  std::vector<char> unlabelled) {
-  return std::async(std::launch::async, [building = std::move(building), unlabelled = std::move(unlabelled)]() mutable {
-    std::unique_ptr<EditableDelaunay2D> dt = building.get();
+  pending.building = std::async(std::launch::async, [pixels = std::move(pixels), unlabelled_ready = pending.unlabelled_ready.get_future(),
+                                                     finish_ready = pending.finish_ready.get_future()]() mutable {
+    auto dt = std::make_unique<EditableDelaunay2D>(pixels);
+    const std::vector<char> unlabelled = unlabelled_ready.get();
     for (size_t i = 0; i < unlabelled.size(); ++i) {
       if (unlabelled[i]) dt->Remove(static_cast<int>(i));
     }
+    const TriangulationFinish finish = finish_ready.get();
+    for (size_t c = 0; c < finish.sample_of.size(); ++c) {
+      if (!unlabelled[c] && finish.sample_of[c] < 0) dt->Remove(static_cast<int>(c));
+    }
+    dt->Renumber(finish.sample_of);
+    for (const auto& [pixel, index] : finish.tracked) dt->Insert(pixel, index);
     return dt;
   });
 }
@@ -203,35 +220,27 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   if (!started) {
     own.candidates = FindSampleCandidates(result.segments, rig, options.triangulation);
     own.unlabelled = UnlabelledCandidates(own.candidates, result.segments, rig, options.triangulation);
-    own.building = RemoveUnlabelled(BuildCandidates(own.candidates), own.unlabelled);
+    StartTriangulation(own);
+    own.unlabelled_ready.set_value(own.unlabelled);
     started = &own;
   }
   // Each untracked sample's candidate; the candidates left without a sample go in step 3.
-  std::vector<int> sample_of(started->candidates.row.size(), -1);
+  TriangulationFinish finish;
+  finish.sample_of.assign(started->candidates.row.size(), -1);
   bool all_found = true;
   for (size_t i = 0; i < result.samples.size() && all_found; ++i) {
     const Sample3D& s = result.samples[i];
-    if (s.tracked) continue;
+    if (s.tracked) {
+      finish.tracked.push_back({{s.pixel[0], s.pixel[1]}, static_cast<int>(i)});
+      continue;
+    }
     const int c = started->candidates.Find(static_cast<int>(s.pixel[0]), s.pixel[1]);
     if (c < 0 || started->unlabelled[c]) all_found = false;  // cannot happen: the same test chose both
-    else if (sample_of[c] < 0) sample_of[c] = static_cast<int>(i);
+    else if (finish.sample_of[c] < 0) finish.sample_of[c] = static_cast<int>(i);
   }
   CV_Assert(all_found);
-  // Steps 3 and 4 on the second core too, while the cleanup's tests along the lines run (both
-  // only read the samples).
-  std::future<std::unique_ptr<EditableDelaunay2D>> finishing =
-      std::async(std::launch::async, [&, building = std::move(started->building)]() mutable {
-        std::unique_ptr<EditableDelaunay2D> t = building.get();
-        for (size_t c = 0; c < sample_of.size(); ++c) {
-          if (!started->unlabelled[c] && sample_of[c] < 0) t->Remove(static_cast<int>(c));
-        }
-        t->Renumber(sample_of);
-        for (size_t i = 0; i < result.samples.size(); ++i) {
-          const Sample3D& s = result.samples[i];
-          if (s.tracked) t->Insert({s.pixel[0], s.pixel[1]}, static_cast<int>(i));
-        }
-        return t;
-      });
+  // Steps 3 and 4 on the second core too, while the cleanup's tests along the lines run.
+  started->finish_ready.set_value(std::move(finish));
   // The stage's time includes handing the triangulation to the second core (the candidates,
   // the samples' map, the thread): about 0.3 ms at 640 px that no stage counted before.
   result.stage_ms[triangulate_stage].second =
@@ -239,7 +248,7 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
       handed_in_ms;
   std::unique_ptr<EditableDelaunay2D> dt;
   auto triangulation = [&]() -> EditableDelaunay2D& {
-    if (!dt) dt = finishing.get();
+    if (!dt) dt = started->building.get();
     return *dt;
   };
   ReportProgress(progress, 0.65, "remove outliers");
@@ -342,13 +351,13 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   PendingTriangulation started;
   auto start_timing = std::chrono::steady_clock::now();
   started.candidates = FindSampleCandidates(result.segments, rig, options.triangulation);
-  started.building = BuildCandidates(started.candidates);
+  StartTriangulation(started);
   started.start_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_timing).count();
   ReportProgress(progress, 0.35, "label lines");
   timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
   start_timing = std::chrono::steady_clock::now();
   started.unlabelled = UnlabelledCandidates(started.candidates, result.segments, rig, options.triangulation);
-  started.building = RemoveUnlabelled(std::move(started.building), started.unlabelled);
+  started.unlabelled_ready.set_value(started.unlabelled);
   started.start_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_timing).count();
   if (options.tracking.enabled) {
     ReportProgress(progress, 0.45, "track lines");
