@@ -757,6 +757,21 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       cell_spacing[i] = first[count / 2];
     }
   }
+  // The median spacing of the measured cells around cell (cx, cy), itself left out; 0 when
+  // fewer than min_cells are measured.
+  std::vector<float> around;
+  auto neighbours_median = [&](int cx, int cy, size_t min_cells) {
+    around.clear();
+    for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
+      for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
+        const size_t j = static_cast<size_t>(y) * cells_x + x;
+        if ((x != cx || y != cy) && cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
+      }
+    }
+    if (around.empty() || around.size() < min_cells) return 0.f;
+    std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
+    return around[around.size() / 2];
+  };
   // Where a receding rim loses every other line (the lower left of the ball), a cell can hold
   // only two-step gaps, and its median is twice the spacing: every gap there then counts one
   // step, and a line hung on them comes out one id off (the ball, realistic, noise seed 4:
@@ -765,21 +780,13 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // measured neighbours takes half its own.
   if (options.halve_doubled_spacing) {
     std::vector<float> halved = cell_spacing;
-    std::vector<float> around;
     for (int cy = 0; cy < cells_y; ++cy) {
       for (int cx = 0; cx < cells_x; ++cx) {
         const size_t i = static_cast<size_t>(cy) * cells_x + cx;
         if (cell_count(i) < kMinCellGaps) continue;
-        around.clear();
-        for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
-          for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
-            const size_t j = static_cast<size_t>(y) * cells_x + x;
-            if (j != i && cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
-          }
-        }
-        if (around.size() < 3) continue;
-        std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
-        const float ratio = cell_spacing[i] / around[around.size() / 2];
+        const float median = neighbours_median(cx, cy, 3);
+        if (median <= 0.f) continue;
+        const float ratio = cell_spacing[i] / median;
         if (ratio > 1.7f && ratio < 2.3f) halved[i] = 0.5f * cell_spacing[i];
       }
     }
@@ -793,21 +800,12 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // at 3x, the harsh ball's mean 0.11 -> 0.01 %).
   {
     std::vector<float> filled = cell_spacing;
-    std::vector<float> around;
     for (int cy = 0; cy < cells_y; ++cy) {
       for (int cx = 0; cx < cells_x; ++cx) {
         const size_t i = static_cast<size_t>(cy) * cells_x + cx;
         if (cell_count(i) >= kMinCellGaps) continue;
-        around.clear();
-        for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
-          for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
-            const size_t j = static_cast<size_t>(y) * cells_x + x;
-            if (cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
-          }
-        }
-        if (around.empty()) continue;
-        std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
-        filled[i] = around[around.size() / 2];
+        const float median = neighbours_median(cx, cy, 1);
+        if (median > 0.f) filled[i] = median;
       }
     }
     cell_spacing = std::move(filled);
