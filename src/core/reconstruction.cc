@@ -192,6 +192,13 @@ void StartTriangulation(PendingTriangulation& pending) {
   });
 }
 
+// Step 2's input, once the labels are known: the candidates of unlabelled segments.
+void HandUnlabelled(PendingTriangulation& pending, const std::vector<Segment>& segments, const Rig& rig,
+                    const TriangulationOptions& options) {
+  pending.unlabelled = UnlabelledCandidates(pending.candidates, segments, rig, options);
+  pending.unlabelled_ready.set_value(pending.unlabelled);
+}
+
 void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
                       const ReconstructionOptions& requested, ProgressSink* progress,
                       PendingTriangulation* started) {
@@ -208,10 +215,10 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   };
   for (const char* name : {"triangulate", "remove outliers", "fill holes", "mesh"}) forget(name);
   ReportProgress(progress, 0.55, "triangulate");
+  // Timed by hand, not by the StageTimer: the stage ends once the triangulation is handed on.
   const auto triangulate_start = std::chrono::steady_clock::now();
-  timer.Run("triangulate", [&] { result.samples = TriangulateSegments(result.segments, rig, options.triangulation); });
-  const size_t triangulate_stage = result.stage_ms.size() - 1;
   const double handed_in_ms = started ? started->start_ms : 0.0;  // Reconstruct's part, done earlier
+  result.samples = TriangulateSegments(result.segments, rig, options.triangulation);
   CheckWorkingVolume(result, rig, options.labels);
   // The cleanup judges the triangulation's triangles and removes the outliers from it, and the
   // filled samples are inserted after: it is then the triangulation of exactly the samples that
@@ -219,9 +226,8 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   PendingTriangulation own;
   if (!started) {
     own.candidates = FindSampleCandidates(result.segments, rig, options.triangulation);
-    own.unlabelled = UnlabelledCandidates(own.candidates, result.segments, rig, options.triangulation);
     StartTriangulation(own);
-    own.unlabelled_ready.set_value(own.unlabelled);
+    HandUnlabelled(own, result.segments, rig, options.triangulation);
     started = &own;
   }
   // Each untracked sample's candidate; the candidates left without a sample go in step 3.
@@ -243,9 +249,9 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   started->finish_ready.set_value(std::move(finish));
   // The stage's time includes handing the triangulation to the second core (the candidates,
   // the samples' map, the thread): about 0.3 ms at 640 px that no stage counted before.
-  result.stage_ms[triangulate_stage].second =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - triangulate_start).count() +
-      handed_in_ms;
+  result.stage_ms.emplace_back(
+      "triangulate",
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - triangulate_start).count() + handed_in_ms);
   std::unique_ptr<EditableDelaunay2D> dt;
   auto triangulation = [&]() -> EditableDelaunay2D& {
     if (!dt) dt = started->building.get();
@@ -356,8 +362,7 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   ReportProgress(progress, 0.35, "label lines");
   timer.Run("label", [&] { result.labelling = LabelSegments(result.segments, rig, options.labels); });
   start_timing = std::chrono::steady_clock::now();
-  started.unlabelled = UnlabelledCandidates(started.candidates, result.segments, rig, options.triangulation);
-  started.unlabelled_ready.set_value(started.unlabelled);
+  HandUnlabelled(started, result.segments, rig, options.triangulation);
   started.start_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_timing).count();
   if (options.tracking.enabled) {
     ReportProgress(progress, 0.45, "track lines");
