@@ -69,9 +69,11 @@ double TexcoordError(const Mesh& mesh, const sim::Scene& scene, const Rig& rig) 
 
 // A photo pair of the scene by the prototype rig at `width` px under an imaging preset and
 // noise seed (supersampled 3x at 640 px, 2x above, as in the figures of the issue note).
-sim::RasterShot RenderShot(const sim::Scene& scene, const std::string& preset, unsigned seed, int width = 640) {
+// supersample 0: the tests' usual rendering, 3x3 rays per pixel at 640 px and 2x2 above.
+sim::RasterShot RenderShot(const sim::Scene& scene, const std::string& preset, unsigned seed, int width = 640,
+                           int supersample = 0) {
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
-  imaging.supersample = width == 640 ? 3 : 2;
+  imaging.supersample = supersample > 0 ? supersample : width == 640 ? 3 : 2;
   imaging.seed = seed;
   return sim::RenderRasterShot(scene, MakePrototypeRig(width), imaging);
 }
@@ -478,10 +480,7 @@ TEST(Reconstruction, ScenesKeepTheirIdsUnderAnotherRenderingsBlur) {
     for (const std::string preset : {"realistic", "harsh"}) {
       if (name == "head" && preset == "harsh") continue;
       for (const unsigned seed : {1u, 2u, 3u}) {
-        sim::ImagingOptions imaging = sim::ImagingPreset(preset);
-        imaging.supersample = 2;
-        imaging.seed = seed;
-        const sim::RasterShot shot = sim::RenderRasterShot(*scene, MakePrototypeRig(), imaging);
+        const sim::RasterShot shot = RenderShot(*scene, preset, seed, 640, 2);
         const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
         const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
         EXPECT_LE(over, preset == "realistic" ? 0.002 : 0.01) << name << " " << preset << " seed " << seed;
