@@ -139,6 +139,15 @@ void ForEachSegment(size_t num, Find&& find) {
   });
 }
 
+// The texture level of a segment's peaks from..to (inclusive, clamped), averaged.
+float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
+  from = std::max(from, 0);
+  to = std::min(to, static_cast<int>(p.size()) - 1);
+  float sum = 0.f;
+  for (int i = from; i <= to; ++i) sum += p[i].albedo;
+  return to >= from ? sum / static_cast<float>(to - from + 1) : 0.f;
+}
+
 // Cuts a chain where the mean texture level of the two peaks before a step and the two after
 // it differ by more than max_ratio (two peaks each side: texture noise on one pixel must not
 // cut), where the line fades at the step, or where the texture has a narrow valley there
@@ -194,17 +203,47 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
         i += 2 * w - 1;  // the next steps share these peaks
       }
     }
+    // The ends of every piece, closer than 2w peaks to them, where the windows above do not
+    // reach. Where a nearer surface hides the rest of a line, the line's last peaks can lie
+    // on the nearer surface's image (mixed pixels: blur spreads the line onto it), under its
+    // texture; a strip of such peaks between two cuts (the nose's edge) stays on the piece
+    // after it, since the next cut must be 2w peaks on (clean head at 1600 px: four vertices
+    // 9-17 mm off at the nose and chin). The end piece, all of it, is compared with the 2w
+    // peaks next to it, by the same ratios; the cut goes where the ratio is largest. Pieces
+    // cut off are too short to keep.
+    std::vector<int> end_cuts;
+    const auto& inner = cuts[si];
+    for (size_t k = 0; k <= inner.size(); ++k) {
+      const int begin = k == 0 ? 0 : inner[k - 1], end = k == inner.size() ? n : inner[k];
+      if (end - begin < 4 * w) continue;
+      for (const int dir : {+1, -1}) {
+        int best = -1;
+        float best_ratio = 1.f;
+        for (int len = 1; len < 2 * w; ++len) {
+          // The end piece is the first (last) len peaks; the window the 2w peaks after (before).
+          const int piece_first = dir > 0 ? begin : end - len, window_first = dir > 0 ? begin + len : end - len - 2 * w;
+          const float piece = MeanAlbedo(p, piece_first, piece_first + len - 1);
+          const float window = MeanAlbedo(p, window_first, window_first + 2 * w - 1);
+          const float lo = std::min(piece, window), hi = std::max(piece, window);
+          if (!(lo > 0.f)) continue;
+          const int step = dir > 0 ? begin + len : end - len;  // the first peak after the cut
+          const bool bridged = p[step].u - p[step - 1].u > 1;
+          const bool cut = hi > max_ratio * lo ||
+                           (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo);
+          if (cut && hi / lo > best_ratio) {
+            best_ratio = hi / lo;
+            best = step;
+          }
+        }
+        if (best >= 0) end_cuts.push_back(best);
+      }
+    }
+    if (!end_cuts.empty()) {
+      cuts[si].insert(cuts[si].end(), end_cuts.begin(), end_cuts.end());
+      std::sort(cuts[si].begin(), cuts[si].end());
+    }
   });
   return SplitAtCuts(std::move(segments), cuts);
-}
-
-// The texture level of a segment's peaks from..to (inclusive, clamped), averaged.
-float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
-  from = std::max(from, 0);
-  to = std::min(to, static_cast<int>(p.size()) - 1);
-  float sum = 0.f;
-  for (int i = from; i <= to; ++i) sum += p[i].albedo;
-  return to >= from ? sum / static_cast<float>(to - from + 1) : 0.f;
 }
 
 // Cuts a segment where it runs on, at the same row, through a column where the line just

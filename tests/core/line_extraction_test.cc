@@ -368,6 +368,32 @@ TEST(Segments, LinesAreCutWhereTheTextureUnderThemJumps) {
 }
 
 
+// A strip of a nearer surface's image, narrower than the texture test's windows, where a line
+// meets its silhouette (blur spreads the far line's light onto the nose's edge): the cut at the
+// strip's first column leaves the strip on the piece after it, since the next cut must be two
+// windows on. The piece's end is compared with the windows next to it and cut off. At 1600 px
+// (windows of 3 columns) such ends put four vertices of the clean head 9-17 mm off.
+TEST(Segments, AStripOfAnotherSurfaceAtALinesEndIsCutOff) {
+  const cv::Mat laser = DrawLines({60}, 0.0, 180, 12, 0.0);
+  cv::Mat texture(laser.size(), CV_8UC3);
+  for (int v = 0; v < texture.rows; ++v) {
+    for (int u = 0; u < texture.cols; ++u) {
+      const bool strip = u >= 150 && u <= 152;
+      texture.at<cv::Vec3b>(v, u) = cv::Vec3b::all(static_cast<uchar>(strip ? 120 : 57));
+    }
+  }
+  const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
+  SegmentOptions wide;
+  wide.texture_window_px = 3;
+  wide.min_segment_length_px = 10;
+  std::vector<Segment> segs = GroupIntoSegments(peaks, wide);
+  ASSERT_EQ(segs.size(), 2u);
+  std::sort(segs.begin(), segs.end(), [](const Segment& a, const Segment& b) { return a.first_u() < b.first_u(); });
+  EXPECT_NEAR(segs[0].last_u(), 149, 1);
+  EXPECT_EQ(segs[1].first_u(), 153);
+  for (const LinePeak& p : segs[1].peaks) EXPECT_LT(p.albedo, 90.f) << "u " << p.u;
+}
+
 // The dark rim of a nearer surface in the texture photo: a narrow valley under a line that runs
 // on at the same row (the head's nose flanks, where the far surface's line meets the near
 // one's two ids apart). Line 40 crosses such a rim (140, three columns of 90, then 110: no

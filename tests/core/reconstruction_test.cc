@@ -495,12 +495,13 @@ TEST(Reconstruction, ScenesKeepTheirIdsUnderAnotherRenderingsBlur) {
 // they are placed as islands between the brighter lines, and a few still land one id off
 // (noise seeds 1-6, off -> on: realistic pot mean > 4 mm 0.088 -> 0.049 %, harsh pot 0.21 ->
 // 0.16 %). Checked against the brighter lines around the patch they are dropped: realistic
-// pot at seed 5 0.137 -> 0.017 %, harsh tilted plane at seed 6 0.053 -> 0 %.
+// pot at seed 5 0.137 -> 0.017 %, harsh tilted plane at seed 9 0.160 -> 0.035 % (at seed 6,
+// 0.053 -> 0 % until the texture cut took the mixed end pieces off the lines: 0.012 -> 0 %).
 TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
   ReconstructionOptions off;
   off.labels.dark_patch_albedo_ratio = 0.0;
   for (const auto& [scene, preset, seed] : {std::tuple<std::string, std::string, unsigned>{"pot", "realistic", 5},
-                                            {"tilted-plane", "harsh", 6}}) {
+                                            {"tilted-plane", "harsh", 9}}) {
     const OffOn m = MeasureOffOn(scene, preset, seed, off);
     EXPECT_GT(m.over_off, 0.0004) << scene;
     EXPECT_LT(m.over_on, 0.5 * m.over_off) << scene;
@@ -751,6 +752,17 @@ TEST(Reconstruction, SphereAt1600MeetsTheRealisticTargets) {
   EXPECT_LE(m.over_4mm, 0.002);
   EXPECT_GE(m.coverage, 0.97);
   EXPECT_GE(m.ids_right, 0.995);
+}
+
+TEST(Reconstruction, CleanHeadAt1280MeetsTheCleanTargets) {
+  // The clean targets hold at 1280 px too: no vertex more than 4 mm off, RMS <= 0.1 mm. Until
+  // the texture cut took the mixed-pixel ends off the lines (a strip of the nose's edge left
+  // at the start of the face's line after it, segments.cc), one vertex at the nose was 17 mm
+  // off (0.014 %); at 1600 px four were (one short fragment one id off remains there).
+  const Metrics m = MeasureAtWidth("head", "clean", 1280);
+  EXPECT_EQ(m.over_4mm, 0.0);
+  EXPECT_LE(m.rms_mm, 0.1);  // measured 0.098 mm
+  EXPECT_GE(m.ids_right, 0.9999);
 }
 
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
