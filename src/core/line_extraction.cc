@@ -214,6 +214,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
   constexpr float kMaxShadowRippleOfLine = 0.2f;
   constexpr float kMaxTailOfLine = 0.6f;  // of the dimmer line's height: a tail, not a shoulder
   constexpr float kMinLitAlbedo = 0.3f;  // of the bright level: a lit surface, not a dark patch
+  constexpr float kMaxShadowValley = 0.99f;  // LinePeak::rim_valley under a laser shadow, at most
   // A rim is judged only between lit surfaces: on a dark patch the texture's noise dips too.
   constexpr float kMinRimSideOfBright = 0.3f;
   // A rim with a line below it this much broader and dimmer than the one above is a nearer
@@ -231,7 +232,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
         const int r0 = static_cast<int>(std::ceil(col[k].v + 1.5f * std::max(col[k].width_px, kMinLineHalfWidth)));
         const int r1 = static_cast<int>(std::floor(col[k + 1].v - 1.5f * std::max(col[k + 1].width_px, kMinLineHalfWidth)));
         const float side = std::min(col[k].albedo, col[k + 1].albedo);
-        if (rim_ratio > 0 && side >= kMinRimSideOfBright * bright_level) {
+        if (side >= kMinRimSideOfBright * bright_level) {
           // The darkest row strictly between the two peaks, averaged over three columns.
           const int g0 = static_cast<int>(std::ceil(col[k].v + 1)), g1 = static_cast<int>(std::floor(col[k + 1].v - 1));
           const int ul = std::max(0, u - 1), ur = std::min(texture_bgr.cols - 1, u + 1);
@@ -242,7 +243,7 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
             darkest = std::min(darkest, level);
           }
           col[k].rim_valley = darkest / side;
-          col[k].rim_below = darkest < static_cast<float>(rim_ratio) * side;
+          col[k].rim_below = rim_ratio > 0 && darkest < static_cast<float>(rim_ratio) * side;
           // The line below the rim dimmer and broader than the one above: the laser grazes it,
           // so it lies on a nearer surface's top flank, not on the far surface under a nose.
           if (col[k].rim_below && col[k + 1].width_px > kMinFlankWidening * col[k].width_px &&
@@ -278,8 +279,19 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
         // labeller trusts there (their ids stay right), but see labelling's kMinShadowColumns.
         const float line_height = std::min(col[k].intensity, col[k + 1].intensity) - lo;
         const float ripple = hi - lo < kMaxTailOfLine * line_height ? RippleAboveTails(s, u, r0, r1) : hi - lo;
+        // And the texture shows the occluder's edge: a laser shadow is cast by a nearer surface,
+        // whose contour the camera (beside the source) sees in the gap, shaded darker at its
+        // grazing rim (rim_valley below 1). A gap of lines too dim to see on a smooth surface
+        // shows none. Measured over the head, pot, ball and tilted plane, noise seeds 1-6, on
+        // the gaps flagged before: the 483 real shadows (one id across) had valleys of
+        // 0.875-0.963 (10th-90th percentile), the 969 false ones on the head a median of 1.000
+        // and 90 % of those elsewhere 0.977 or more. Harsh pot, seeds 1-10: mean > 4 mm 0.50 ->
+        // 0.13 %, worst 3.8 -> 0.75 % (seed 7: a run of false shadows across missed lines
+        // counted three steps as one); harsh head 13.4 -> 13.1 %; the other scenes and 1280 /
+        // 1600 px moved by at most 0.013 points. At 0.97 the harsh head lost real shadows
+        // (14.0 %).
         col[k].shadow_below = ripple < kMaxShadowRippleNoises * noise && ripple < kMaxShadowRippleOfLine * line_height &&
-                              lit >= 0.9 * (r1 - r0 + 1);
+                              lit >= 0.9 * (r1 - r0 + 1) && col[k].rim_valley < kMaxShadowValley;
       }
     }
   });

@@ -257,23 +257,29 @@ TEST(Segments, LinesBecomeOneSegmentEach) {
 }
 
 // Laser shadows: lines at 40, 47, 54 and 80 on a lit surface; between 54 and 80 no laser light
-// reaches it. In columns 0-159 the texture shows the surface lit there (a shadow), in columns
-// 160-319 dark (a dark patch, 5 %). Only the first is a shadow.
+// reaches it. In columns 0-99 the texture shows the surface lit there, and the occluder's rim
+// a little darker above the line at 80 (a shadow); in columns 100-159 lit without a rim (lines
+// too dim to see on a smooth surface), in columns 160-319 dark (a dark patch, 5 %). Only the
+// first is a shadow.
 TEST(LineExtraction, ShadowsAreGapsWithoutLaserLightOnALitSurface) {
   const cv::Mat laser = DrawLines({40, 47, 54, 80}, 0.0, 180, 12, 0.0);
   cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(150, 150, 150));
+  texture(cv::Rect(0, 74, 100, 3)).setTo(cv::Scalar(140, 140, 140));
   texture(cv::Rect(160, 58, 160, 18)).setTo(cv::Scalar(8, 8, 8));
   const LinePeaks peaks = ExtractLinePeaks(laser, LineExtractionOptions{}, texture);
-  int lit = 0, dark = 0;
+  int shadow = 0, smooth = 0, dark = 0;
   for (int u = 5; u < 315; ++u) {
     for (const LinePeak& p : peaks.columns[u]) {
       EXPECT_NEAR(p.albedo, 150.f, 1.0f);
-      if (!p.shadow_below) continue;
+      // (The valley is averaged over three columns: columns 100 and 159 take in the rim's or
+      // the dark patch's.)
+      if (!p.shadow_below || u == 100 || u == 159) continue;
       ASSERT_NEAR(p.v, 54, 0.5) << "u " << u;
-      ++(u < 160 ? lit : dark);
+      ++(u < 100 ? shadow : u < 160 ? smooth : dark);
     }
   }
-  EXPECT_GE(lit, 150);  // columns 5-159
+  EXPECT_GE(shadow, 95);  // columns 5-99
+  EXPECT_EQ(smooth, 0);
   EXPECT_EQ(dark, 0);
   // Without a texture photo there is nothing to tell a shadow from a dark surface.
   for (const auto& col : ExtractLinePeaks(laser, LineExtractionOptions{}).columns) {
@@ -286,7 +292,8 @@ TEST(LineExtraction, ShadowsAreGapsWithoutLaserLightOnALitSurface) {
 // - 54) / 6) grey levels, 22 where the gap's test begins) in columns 0-159; in columns 160-319
 // the gap holds a line too faint to be found (23 levels, under the threshold once smoothed)
 // instead. The ramp is no bump and keeps the shadow (counted whole, its 22 levels were more
-// than three noises); the faint line is a bump, and is no shadow.
+// than three noises); the faint line is a bump, and is no shadow. The texture shows the
+// occluder's rim in every column.
 TEST(LineExtraction, ALinesTailInAShadowKeepsItAShadowAndAFaintLineDoesNot) {
   cv::Mat laser = DrawLines({40, 47, 54, 80}, 0.0, 180, 12, 0.0);
   for (int v = 54; v < 78; ++v) {
@@ -295,7 +302,8 @@ TEST(LineExtraction, ALinesTailInAShadowKeepsItAShadowAndAFaintLineDoesNot) {
       laser.at<cv::Vec3b>(v, u)[2] = cv::saturate_cast<uchar>(laser.at<cv::Vec3b>(v, u)[2] + extra);
     }
   }
-  const cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(150, 150, 150));
+  cv::Mat texture(laser.size(), CV_8UC3, cv::Scalar(150, 150, 150));
+  texture(cv::Rect(0, 74, laser.cols, 3)).setTo(cv::Scalar(140, 140, 140));  // the occluder's rim
   LineExtractionOptions options;
   options.threshold = 24;
   const LinePeaks peaks = ExtractLinePeaks(laser, options, texture);

@@ -467,6 +467,25 @@ TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
   // At 2x supersampling: ScenesKeepTheirIdsUnderAnotherRenderingsBlur.
 }
 
+// Labelling step 1 across a laser shadow counts one step. Under a dim laser, a gap of lines
+// too faint to see on a smooth surface looked like a shadow too (no laser light, texture lit):
+// the pot has no occluder in front of its body, yet 78-101 gaps were flagged at noise seeds 1, 5
+// and 7, and at seed 7 a run of them counted three steps as one: a patch of the lower body came
+// out two ids off (> 4 mm 3.8 %). A shadow now needs the occluder's rim in the texture photo
+// (LinePeak::rim_valley below 0.99): 16-24 gaps flagged, none in a run the labeller trusts.
+TEST(Reconstruction, GapsOfMissedLinesOnTheHarshPotAreNoShadows) {
+  const auto scene = sim::MakeScene("pot");
+  const sim::RasterShot shot = RenderShot(*scene, "harsh", 7);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  size_t flagged = 0;
+  for (const auto& column : r.peaks.columns) {
+    for (const LinePeak& p : column) flagged += p.shadow_below;
+  }
+  EXPECT_LE(flagged, 40u);  // measured 24 (101 before)
+  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
+  EXPECT_LE(over, 0.01);  // measured 0 %
+}
+
 // The same scenes rendered at 2x supersampling instead of 3x: a slightly different blur and
 // aliasing of the lines and the texture's edges, as another camera would give. Small
 // differences in the peaks must not tip a whole region onto other ids (before the dark-patch

@@ -59,8 +59,9 @@ struct LinePeak {
   float intensity = 0.f;   // smoothed laser-channel value at the peak, 0-255
   float width_px = 0.f;    // full width at half maximum across the line
   // The rows between this peak and the next one down its column hold no laser light on a
-  // surface the texture photo shows lit: a laser shadow (cast by a nearer occluder, like the
-  // face above a nose), not a dark patch. Set only when a texture photo is given.
+  // surface the texture photo shows lit, with the occluder's rim a little darker there
+  // (rim_valley): a laser shadow (cast by a nearer occluder, like the face above a nose), not a
+  // dark patch or lines too dim to see. Set only when a texture photo is given.
   bool shadow_below = false;
   // The texture photo shows a dark valley in the rows between this peak and the next one down
   // its column, darker than both peaks' surfaces: the rim of a nearer surface (lit by the flash
