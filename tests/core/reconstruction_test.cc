@@ -473,17 +473,23 @@ TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
 // and 7, and at seed 7 a run of them counted three steps as one: a patch of the lower body came
 // out two ids off (> 4 mm 3.8 %). A shadow now needs the occluder's rim in the texture photo
 // (LinePeak::rim_valley below 0.99): 16-24 gaps flagged, none in a run the labeller trusts.
+// Seeds 24, 27 and 30 were not looked at while the rule was made: 6.8, 6.7 and 7.2 % before,
+// 0, 0.07 and 0.14 % with it (seeds 11-30: mean 1.27 -> 0.17 %).
 TEST(Reconstruction, GapsOfMissedLinesOnTheHarshPotAreNoShadows) {
   const auto scene = sim::MakeScene("pot");
-  const sim::RasterShot shot = RenderShot(*scene, "harsh", 7);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  size_t flagged = 0;
-  for (const auto& column : r.peaks.columns) {
-    for (const LinePeak& p : column) flagged += p.shadow_below;
+  for (const unsigned seed : {7u, 24u, 27u, 30u}) {
+    const sim::RasterShot shot = RenderShot(*scene, "harsh", seed);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    if (seed == 7) {
+      size_t flagged = 0;
+      for (const auto& column : r.peaks.columns) {
+        for (const LinePeak& p : column) flagged += p.shadow_below;
+      }
+      EXPECT_LE(flagged, 40u);  // measured 24 (101 before)
+    }
+    const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
+    EXPECT_LE(over, 0.01) << "seed " << seed;
   }
-  EXPECT_LE(flagged, 40u);  // measured 24 (101 before)
-  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold;
-  EXPECT_LE(over, 0.01);  // measured 0 %
 }
 
 // The same scenes rendered at 2x supersampling instead of 3x: a slightly different blur and
