@@ -207,8 +207,9 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
     // reach. Where a nearer surface hides the rest of a line, the line's last peaks can lie
     // on the nearer surface's image (mixed pixels: blur spreads the line onto it), under its
     // texture; a strip of such peaks between two cuts (the nose's edge) stays on the piece
-    // after it, since the next cut must be 2w peaks on (clean head at 1600 px: four vertices
-    // 9-17 mm off at the nose and chin). The end piece, all of it, is compared with the 2w
+    // after it, since the next cut must be 2w peaks on (clean head: the one vertex more than
+    // 4 mm off at 1280 px, and three of four at 1600 px, 9-17 mm off at the nose's edges and
+    // the chin, came from such ends). The end piece, all of it, is compared with the 2w
     // peaks next to it, by the same ratios; the cut goes where the ratio is largest. Pieces
     // cut off are too short to keep.
     std::vector<int> end_cuts;
