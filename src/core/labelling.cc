@@ -18,7 +18,8 @@
 //     (a wrong vote across a nose or chin is outvoted by the columns where the same two lines
 //     meet on smooth skin). Blocks of segments held by agreeing votes are then shifted by
 //     whole ids where that lowers the fit's integer cost (MoveRigidBlocks). Patches of lines
-//     whose border votes disagree about their offset (the lips) are dropped (AmbiguousBlocks).
+//     whose border votes disagree about their offset (the lips) are dropped (AmbiguousBlocks),
+//     and with them what only they linked to the rest (DropUnreachedSegments).
 //  3. Segments unconnected to the skeleton (islands) are placed by interpolating the ids of the
 //     labelled lines above and below them in every column they span, and kept only when the
 //     columns agree (dropped, not guessed).
@@ -498,6 +499,29 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
     }
   }
   return weak;
+}
+
+// 2d. Segments the skeleton no longer reaches (beyond the paper). The ids of the skeleton come
+// from chains of votes; where the blocks dropped by 2b and 2c (a weakly attached block, an
+// ambiguous patch) were the only links between a region and the rest, the region's ids came
+// through them and are a guess as well. Labelled segments that no chain of agreeing votes among
+// the labelled ones links to the anchor (the reference column's longest segment) are unlabelled:
+// dropped, or placed as islands by step 3 if the lines around them agree. Measured on the harsh
+// head, the lower face hung on a dropped patch of the lips: seed 2 > 4 mm 7.4 -> 0.05 %, seed 8
+// 15.7 -> 8.6 %; no other scene, preset or seed of 1-30 (1-20 for the harsh head; 1280 px seeds
+// 1-3) moved, but for one harsh ball's coverage (-0.3 points). Done before the order check
+// (step 4): what that check drops leaves right ids unlinked (the realistic nose, whose top line
+// crosses the face's at its flank, is linked through that line only).
+void DropUnreachedSegments(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                           const std::vector<int>& label, int anchor_segment, std::vector<char>& labelled) {
+  if (!labelled[anchor_segment]) return;
+  const std::vector<int> block = BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return labelled[a] && labelled[nb.other] && Satisfied(label, component, a, nb);
+  });
+  const int n = static_cast<int>(graph.size());
+  for (int a = 0; a < n; ++a) {
+    if (block[a] != block[anchor_segment]) labelled[a] = 0;
+  }
 }
 
 // Step 5's choice of the top-most line: the lowest label with real extent (a few short specks
@@ -1116,6 +1140,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     labelled[s] = 0;
     result.ambiguous_patch_segments.push_back(s);
   }
+  if (options.drop_unreached_segments) DropUnreachedSegments(graph, component, label, roots.front(), labelled);
 
   // 4. Lines never cross: drop segments that break the downward order, worst first.
   std::vector<int> violations(num_segments);

@@ -467,6 +467,22 @@ TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
   // At 2x supersampling: ScenesKeepTheirIdsUnderAnotherRenderingsBlur.
 }
 
+// Labelling 2d: under harsh imaging at 640 px the head's lips are an ambiguous patch (2c) and
+// dropped; at noise seed 2 the lower face's ids had come through them only, two to four lines
+// off. With the lips gone nothing links it to the rest: it is dropped too, not guessed.
+TEST(Reconstruction, WhatOnlyADroppedPatchLinkedIsDroppedWithIt) {
+  ReconstructionOptions off;
+  off.labels.drop_unreached_segments = false;
+  const OffOn m = MeasureOffOn("head", "harsh", 2, off);
+  EXPECT_GT(m.over_off, 0.05);   // measured 7.4 %
+  EXPECT_LE(m.over_on, 0.005);   // measured 0.05 %
+  EXPECT_GT(m.ids_on, 0.995);    // measured 99.94 % (92.56 % off)
+  // No realistic photo of the tuning seeds loses a right region to the rule: the realistic
+  // head's nose is linked through its top line, which the order check drops later.
+  const OffOn realistic = MeasureOffOn("head", "realistic", 5, off);
+  EXPECT_EQ(realistic.over_on, realistic.over_off);
+}
+
 // Labelling step 1 across a laser shadow counts one step. Under a dim laser, a gap of lines
 // too faint to see on a smooth surface looked like a shadow too (no laser light, texture lit):
 // the pot has no occluder in front of its body, yet 78-101 gaps were flagged at noise seeds 1, 5

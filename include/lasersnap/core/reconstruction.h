@@ -236,6 +236,10 @@ struct LabelOptions {
   // border agree with its ids by less than this share of their weight is dropped
   // (labelling.cc, AmbiguousBlocks). 0 = off.
   double min_patch_border_agreement = 0.8;
+  // Beyond the paper: once those blocks and patches are dropped, segments that no chain of
+  // agreeing votes still links to the reference column's longest segment are dropped too
+  // (labelling.cc, DropUnreachedSegments): their ids came through what was dropped.
+  bool drop_unreached_segments = true;
   // Beyond the paper: peaks on a texture more than this factor darker than the brightest peak of
   // their column cast no votes in step 1; the lines around the patch vote across it instead,
   // and its own lines are placed between them (labelling.cc, VotingPeaks). 0 = off.
