@@ -509,9 +509,9 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
 // dropped, or placed as islands by step 3 if the lines around them agree. Measured on the harsh
 // head, the lower face hung on a dropped patch of the lips: seed 2 > 4 mm 7.4 -> 0.05 %, seed 8
 // 15.7 -> 8.6 %; no other scene, preset or seed of 1-30 (1-20 for the harsh head; 1280 px seeds
-// 1-3) moved, but for one harsh ball's coverage (-0.3 points). Done before the order check
-// (step 4): what that check drops leaves right ids unlinked (the realistic nose, whose top line
-// crosses the face's at its flank, is linked through that line only).
+// 1-3, 1600 px seeds 1-6) moved, but for one harsh ball's coverage (-0.3 points). Done before
+// the order check (step 4): what that check drops leaves right ids unlinked (the realistic
+// nose, whose top line crosses the face's at its flank, is linked through that line only).
 void DropUnreachedSegments(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                            const std::vector<int>& label, int anchor_segment, std::vector<char>& labelled) {
   if (!labelled[anchor_segment]) return;

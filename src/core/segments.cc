@@ -160,6 +160,18 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
   ForEachSegment(segments.size(), [&](int si) {
     const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
+    // Whether the texture steps from lo to hi (the levels either side of the peaks before `at`
+    // and from it) by max_ratio, or by bridge_ratio across a bridged dropout.
+    // Across a dropout the chain was bridged on the row alone. At the outer rim of a cheek the
+    // near surface hides the far line for a column or two, and the far line (two ids on) meets
+    // the near one's at the same row, with the texture stepping 1.18x (clean head, both
+    // flanks); a milder step than elsewhere is enough there (on lit sides only: the noise of a
+    // dark band steps as much).
+    auto texture_steps = [&](float lo, float hi, int at) {
+      const bool bridged = p[at].u - p[at - 1].u > 1;
+      return (lo > 0.f && hi > max_ratio * lo) ||
+             (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo);
+    };
     for (int i = 2 * w; i + 2 * w - 1 < n; ++i) {
       const float before = 0.5f * (p[i - 2 * w].albedo + p[i - w].albedo);
       const float after = 0.5f * (p[i + w - 1].albedo + p[i + 2 * w - 1].albedo);
@@ -191,14 +203,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
         const float valley = std::min(p[i - 1].albedo, p[i].albedo);
         if (valley_ratio > 0 && side >= kMinValleySideOfBright * bright && valley < valley_ratio * side) dip = true;
       }
-      // Across a dropout the chain was bridged on the row alone. At the outer rim of a cheek
-      // the near surface hides the far line for a column or two, and the far line (two ids
-      // on) meets the near one's at the same row, with the texture stepping 1.18x (clean
-      // head, both flanks); a milder step than elsewhere is enough there (on lit sides only:
-      // the noise of a dark band steps as much).
-      const bool bridged = p[i].u - p[i - 1].u > 1;
-      if (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo) dip = true;
-      if ((lo > 0.f && hi > max_ratio * lo) || dip) {
+      if (dip || texture_steps(lo, hi, i)) {
         cuts[si].push_back(i);
         i += 2 * w - 1;  // the next steps share these peaks
       }
@@ -210,7 +215,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
     // after it, since the next cut must be 2w peaks on (clean head: the one vertex more than
     // 4 mm off at 1280 px, and three of four at 1600 px, 9-17 mm off at the nose's edges and
     // the chin, came from such ends). The end piece, all of it, is compared with the 2w
-    // peaks next to it, by the same ratios; the cut goes where the ratio is largest. Pieces
+    // peaks next to it, by the same test; the cut goes where the ratio is largest. Pieces
     // cut off are too short to keep.
     std::vector<int> end_cuts;
     const auto& inner = cuts[si];
@@ -228,10 +233,7 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
           const float lo = std::min(piece, window), hi = std::max(piece, window);
           if (!(lo > 0.f)) continue;
           const int step = dir > 0 ? begin + len : end - len;  // the first peak after the cut
-          const bool bridged = p[step].u - p[step - 1].u > 1;
-          const bool cut = hi > max_ratio * lo ||
-                           (bridged && bridge_ratio > 0 && lo >= kMinValleySideOfBright * bright && hi > bridge_ratio * lo);
-          if (cut && hi / lo > best_ratio) {
+          if (texture_steps(lo, hi, step) && hi / lo > best_ratio) {
             best_ratio = hi / lo;
             best = step;
           }
