@@ -3,6 +3,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "insertion_sort.h"
 #include "lasersnap/core/error.h"
@@ -384,6 +385,14 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
 // shading crease runs across them all (same photo: three adjacent lines bend 0.46-0.65 px per
 // column, the texture steps 94 -> 115 under one, and dips to 0.91-0.96 of its sides under the
 // two below it, which ran on two ids off).
+// At the right cheek's rim the crease often shows along the line's course only: the texture
+// under the cheek's line darkens towards the rim and the face's behind it is lighter (116 -> 85
+// -> 93 over 12 columns), with no valley below and no step across. Measured on the realistic
+// head, noise seeds 1-30: > 4 mm mean 0.242 -> 0.200 % (seed 19 1.04 -> 0.06 %, seed 10 0.52
+// -> 0.20 %, seed 7 0.09 -> 0.12 %); harsh head 13.15 -> 12.84 % (seed 10 15.2 -> 5.8 %); no
+// other scene at 640 px moved by more than 0.01 points, none at 1280 px (seeds 1-6) or 1600
+// px (seeds 1-3). The valley is averaged over 2w + 1 peaks: one peak's texture noise on the dim
+// chin at 1280 px dips as deep, and such cuts undid the harsh lips' patch test (seed 3).
 // Before the smoothing (like the other cuts), on the raw sub-pixel centres.
 std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend,
                                   double max_valley_ratio, int w) {
@@ -424,8 +433,22 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
         }
         return false;
       };
+      // Or the same crease along the line's own course: the near surface darkens towards its
+      // rim, the far one behind it is lighter again (the valley's 2w + 1 peaks within 4w of the
+      // bend, against the peaks 3w-5w away on either side of it).
+      auto crease_along = [&] {
+        float valley = std::numeric_limits<float>::max();
+        int at = -1;
+        for (int j = std::max(0, best - 4 * w); j <= std::min(n - 1, best + 4 * w); ++j) {
+          const float level = MeanAlbedo(p, j - w, j + w);
+          if (level < valley) valley = level, at = j;
+        }
+        if (at - 5 * w < 0 || at + 5 * w >= n) return false;
+        const float side = std::min(MeanAlbedo(p, at - 5 * w, at - 3 * w), MeanAlbedo(p, at + 3 * w, at + 5 * w));
+        return side >= kMinValleySideOfBright * bright && valley <= max_valley_ratio * side;
+      };
       // (No texture photo, no levels: no cut.)
-      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && (hi >= min_ratio * lo || crease())) {
+      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && (hi >= min_ratio * lo || crease() || crease_along())) {
         cuts.push_back(best);
         i = best + k;
       } else {

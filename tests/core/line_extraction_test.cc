@@ -515,7 +515,8 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
 // column on the face, 0.05 on the cheek, texture 93 -> 121 across). Cut there; not where the
 // texture is the same on both sides, nor along a smooth curve, nor without a texture photo.
 TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
-  auto make = [](float albedo_left, float albedo_right, bool sharp, float valley_at_bend = 1.f) {
+  auto make = [](float albedo_left, float albedo_right, bool sharp, float valley_at_bend = 1.f,
+                 float course_valley = 1.f) {
     LinePeaks peaks;
     peaks.image_size = cv::Size(200, 140);
     peaks.columns.assign(200, {});
@@ -529,6 +530,8 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
       p.intensity = 150.f;
       p.width_px = 2.5f;
       p.albedo = u < 100 ? albedo_left : albedo_right;
+      // The texture along the line dips in a V 9 columns wide, deepest at the bend.
+      p.albedo *= 1.f - (1.f - course_valley) * std::max(0.f, 1.f - std::abs(x) / 4.f);
       if (u == 101) p.rim_valley = valley_at_bend;  // the texture dips in the gap below
       peaks.columns[u].push_back(p);
     }
@@ -565,6 +568,15 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
   SegmentOptions no_crease;
   no_crease.max_kink_valley_ratio = 0;
   EXPECT_EQ(pieces(make(121.f, 121.f, true, 0.93f), no_crease).first, 1);
+  // Or where it bends over the crease along its own course: the texture under the line dips at
+  // the bend (realistic head, seeds 10 and 19: 116 -> 85 -> 93 over 12 columns). Not a faint
+  // dip, not along a smooth curve, not with the crease test off.
+  const auto along = pieces(make(121.f, 121.f, true, 1.f, 0.9f));
+  EXPECT_EQ(along.first, 2);
+  EXPECT_NEAR(along.second, 99, 2);
+  EXPECT_EQ(pieces(make(121.f, 121.f, true, 1.f, 0.98f)).first, 1);
+  EXPECT_EQ(pieces(make(121.f, 121.f, false, 1.f, 0.9f)).first, 1);
+  EXPECT_EQ(pieces(make(121.f, 121.f, true, 1.f, 0.9f), no_crease).first, 1);
 }
 
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic

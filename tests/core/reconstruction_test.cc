@@ -424,6 +424,20 @@ TEST(Reconstruction, LinesBendingOverARimsCreaseAreCut) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.0004);
 }
 
+// Segments: at the right cheek's outer rim the texture under the line itself shows the crease:
+// it darkens along the cheek's line towards the rim and is lighter on the face behind (116 ->
+// 85 -> 93), with no valley below the line and no step across. At noise seed 19 (held out from
+// the tuning until then) one such chain carried the strip of face behind the rim an id off:
+// > 4 mm 1.04 %, ids 99.06 %. Cut there too (SplitAtKinks): 0.06 %, 99.95 %.
+TEST(Reconstruction, LinesBendingOverACreaseAlongTheirCourseAreCut) {
+  ReconstructionOptions off;
+  off.segments.max_kink_valley_ratio = 0.0;
+  const OffOn m = MeasureOffOn("head", "realistic", 19, off);
+  EXPECT_GT(m.over_off, 0.008);
+  EXPECT_LE(m.over_on, 0.002);
+  EXPECT_GE(m.ids_on, 0.995);
+}
+
 // Labelling step 1: at the ball's lower left a receding rim loses every other line, and one
 // 32 px cell of the spacing estimate holds only two-step gaps (8.2 px, where its neighbours
 // measure 4.3-4.7). At noise seed 4 the gaps there counted one step each and a stack of

@@ -157,8 +157,8 @@ struct SegmentOptions {
   // met at the same row by the near one's (segments.cc, SplitAtKinks). 0 = off.
   double min_kink_bend = 0.3;
   // ... or where the texture dips, within a few columns of the bend, into a valley right under
-  // the line darker than this share of its sides (LinePeak::rim_valley): a rim's shading
-  // crease. 0 = only the texture step.
+  // the line darker than this share of its sides (LinePeak::rim_valley), or along the line's
+  // own course: a rim's shading crease. 0 = only the texture step.
   double max_kink_valley_ratio = 0.96;
   // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
   int texture_window_px = 1;
