@@ -264,7 +264,11 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
 // columns off that point: the cut then goes to the texture's steepest step near it. Measured on
 // the harsh head, noise seeds 1-6: at 1280 px > 4 mm 0.16-3.53 % -> 0.14-0.33 % (seeds 5 and 6
 // had the lips one id off), at 1600 px 0.17-3.66 % -> 0.17-0.68 % (seed 1); at 640 px no
-// scene's figures moved by more than 0.04 % (vertices > 4 mm) or 0.6 % (coverage).
+// scene's figures moved by more than 0.04 % (vertices > 4 mm) or 0.6 % (coverage). The search
+// reaching max_gap columns past the switch (not 2): realistic head, seeds 1-30, > 4 mm mean
+// 0.200 -> 0.190 % (seed 12 0.39 -> 0.15 %, seed 29 0.20 -> 0.13 %; seeds 16 and 26 +0.03);
+// realistic tilted plane seed 15 0.38 -> 0.01 %; no other scene at 640 px moved by more than
+// 0.06 points; at 1280 px (seeds 1-6) none by more than 0.013.
 // Windows are w times those of a 640-pixel photo.
 std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, float bright, double min_ratio, int w) {
   const int window = 4 * w, min_neighbour = 8 * w;
@@ -347,9 +351,12 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         };
         // Where the neighbours end and begin a few columns from the texture's step (at a mouth's
         // corner the lip's colour fades over several columns), the cut goes to the steepest step
-        // between them, if both pieces stay long enough to be labelled on their own.
+        // between them, if both pieces stay long enough to be labelled on their own. A rim that
+        // crosses the lines obliquely meets this line up to max_gap columns past the point where
+        // its neighbours switch (left cheek, realistic head seed 12: neighbours at u = 201-204,
+        // the line's own switch and texture step 93 -> 79 at u = 212).
         if (!texture_steps(c)) {
-          const int from_u = std::min(u_end, u_start) - 6 * w, to_u = std::max(u_end, u_start) + 2 * w;
+          const int from_u = std::min(u_end, u_start) - 6 * w, to_u = std::max(u_end, u_start) + max_gap;
           float steepest = 0.f;
           int at = -1;
           for (int k = std::max(6 * w, i - window - 20 * w); k < std::min(n - 5 * w, i + window + 20 * w); ++k) {

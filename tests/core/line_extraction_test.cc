@@ -466,7 +466,8 @@ void AddLitLines(LinePeaks& peaks, float v0, float spacing, float albedo) {
 // with it on a dark patch (20 -> 27), or with neighbours that run on through the same columns,
 // it is not cut.
 TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
-  auto make = [](float albedo_left, float albedo_right, bool rim_above, bool rim_below) {
+  // step_u: where the texture under line 2 steps (the neighbours' rim is at u = 100-101).
+  auto make = [](float albedo_left, float albedo_right, bool rim_above, bool rim_below, int step_u = 100) {
     LinePeaks peaks;
     peaks.image_size = cv::Size(200, 120);
     peaks.columns.resize(200);
@@ -479,7 +480,7 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
         p.v = 40.f + 8.f * k;
         p.intensity = 150.f;
         p.width_px = 2.5f;
-        p.albedo = u < 100 ? albedo_left : albedo_right;
+        p.albedo = u < (k == 2 ? step_u : 100) ? albedo_left : albedo_right;
         peaks.columns[u].push_back(p);
       }
     }
@@ -508,6 +509,13 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
   SegmentOptions off;
   off.min_junction_albedo_ratio = 0;
   EXPECT_EQ(pieces(90.f, 120.f, true, true, off), 1u);
+  // A rim crossing the lines obliquely meets line 2 some columns past its neighbours' switch
+  // (realistic head, seed 12: 8 columns): cut at line 2's own step, up to 10 columns on.
+  const std::vector<Segment> oblique = GroupIntoSegments(make(90.f, 120.f, true, true, 110), SegmentOptions{});
+  const auto oblique_cut = pieces_of_line_2(oblique);
+  ASSERT_EQ(oblique_cut.size(), 2u);
+  EXPECT_NEAR(std::min(oblique_cut[0]->last_u(), oblique_cut[1]->last_u()), 108, 1);
+  EXPECT_EQ(pieces_of_line_2(GroupIntoSegments(make(90.f, 120.f, true, true, 125), SegmentOptions{})).size(), 1u);
 }
 
 // A far surface's line emerging from behind a cheek's outer rim meets the cheek's line at the

@@ -438,6 +438,22 @@ TEST(Reconstruction, LinesBendingOverACreaseAlongTheirCourseAreCut) {
   EXPECT_GE(m.ids_on, 0.995);
 }
 
+// Segments: at the left cheek's outer rim, which crosses the lines obliquely, a face line
+// behind the rim ran on into the cheek's line an id higher 8 columns past the point where the
+// lines above and below it switch, and its texture steps there (93 -> 79). At noise seed 12
+// (held out from the tuning until then) > 4 mm 0.39 %, ids 99.56 %; cut at the line's own step
+// (SplitAtOcclusionJunctions reaching max_gap columns on), 0.15 % and 99.85 %.
+TEST(Reconstruction, TheLeftCheeksObliqueRimIsCutWhereTheLineItselfSteps) {
+  const auto head = sim::MakeScene("head");
+  const sim::RasterShot shot = RenderShot(*head, "realistic", 12);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  const double ids = IdAccuracy(r, *head, shot.rig);
+  std::printf("realistic head seed 12: > 4 mm %.3f %%, ids %.3f %%\n", 100 * over, 100 * ids);
+  EXPECT_LE(over, 0.002);
+  EXPECT_GE(ids, 0.995);
+}
+
 // Labelling step 1: at the ball's lower left a receding rim loses every other line, and one
 // 32 px cell of the spacing estimate holds only two-step gaps (8.2 px, where its neighbours
 // measure 4.3-4.7). At noise seed 4 the gaps there counted one step each and a stack of
