@@ -313,8 +313,10 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
     const double both = ids_with("realistic", seed, true, true);
     EXPECT_GE(both, 0.99) << "seed " << seed;
     EXPECT_LE(ids_with("realistic", seed, true, false), both) << "seed " << seed;
-    // At seed 1 the junction cuts alone now keep the lips (99.81 % without the rim cuts).
-    if (seed != 1) {
+    // At seed 1 the junction cuts alone now keep the lips (99.81 % without the rim cuts), and
+    // at seed 3 since they look for the line's own step past its neighbours' (99.96 %; 99.35 %
+    // before).
+    if (seed == 2) {
       EXPECT_LT(ids_with("realistic", seed, false, true), both - 0.001) << "seed " << seed;
     }
   }
