@@ -11,7 +11,8 @@
 //     occluder; two peaks on either side of a texture edge and closer than a spacing (the
 //     silhouette under a nose), or with the dark rim of a nearer surface between them
 //     (LinePeak::rim_below), cast no vote; onto a nearer surface's top flank
-//     (LinePeak::flank_below), n = 1.
+//     (LinePeak::flank_below), n = 1. Lines never cross: two segments with a solid third one
+//     between them along a run of columns are two ids apart at least, whatever else votes.
 //  2. Votes between the same two segments are pooled; the relative ids come from a maximum
 //     spanning tree grown from the longest segment of the reference column, then from a robust
 //     L1 fit over all pooled votes (IRLS), then are refined by weighted majority until stable
@@ -80,6 +81,10 @@ constexpr int kMinShadowColumns = 4;       // fewer flagged columns between two 
 // harsh imaging at 1600 px single columns put the lower left face one id off, seed 1).
 constexpr int kMinFlankColumnsAt640 = 2;
 constexpr int kMaxStep = 6;  // at most this many missing lines between two adjacent peaks
+// A line between two others over fewer columns (at 640 px) bounds nothing: under harsh imaging
+// a 15-column run between a lip's lines was a piece of the wrong line. Solid: 8 peaks or more.
+constexpr int kMinBetweenColumnsAt640 = 16;
+constexpr int kMinBetweenPeaksAt640 = 8;
 // Segments longer than this (in peaks at 640 px width) are not verified by the depth check.
 constexpr int kMaxCheckedLengthAt640 = 80;
 
@@ -940,6 +945,52 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       const int signed_n = sign * n;
       // Gaps of several lines are weaker evidence than a gap of one.
       edge(a, b).votes[signed_n + kMaxStep] += weight;
+    }
+  }
+  // Lines never cross: where a solid third segment lies between two in a run of columns, the
+  // lower one is two ids below the upper one at least, and what votes for less cannot hold,
+  // though it is counted elsewhere along them. The realistic head's upper lip, noise seed 9:
+  // a laser shadow between the line over the lip and the lip's lower line voted a step of one
+  // over 9 columns, but the lip's top flank holds a line between them over 61 others (the one
+  // the shadow's columns lose on the grazing flank); the lips came out one id off (> 4 mm
+  // 1.44 -> 0.10 %). Realistic head, seeds 1-30: mean 0.190 -> 0.146 %, no other realistic
+  // photo moved; clean and 1280 px (seeds 1-6) unchanged; at 1600 px (seeds 1-3) the clean
+  // head keeps its upper lip (coverage 87.7 -> 91.4 %, RMS 0.140 -> 0.135 mm); the harsh
+  // head 12.84 -> 13.14 %: its chin, dropped with the lips' patch at seeds 8 and 29, links to
+  // its wrong upper face through a right vote instead (8.6 -> 19.7 %, 12.6 -> 19.2 %), while
+  // seeds 15, 16 and 19 gain 2-3 points.
+  if (options.use_lines_between) {
+    const int scale = WidthScale(rig);
+    // Per edge: the columns with a solid segment between its two, and which of them is above
+    // there (+1: the lower index; 0: none yet; seen both ways, the count is spoilt).
+    std::vector<int> between(edges.size(), 0), upper_sign(edges.size(), 0);
+    for (int u = 0; u < width; ++u) {
+      const std::vector<Entry>& c = columns[u];
+      for (size_t k = 0; k + 2 < c.size(); ++k) {
+        const int up = c[k].segment, mid = c[k + 1].segment, down = c[k + 2].segment;
+        if (up == down || up == mid || mid == down) continue;
+        if (static_cast<int>(segments[mid].peaks.size()) < kMinBetweenPeaksAt640 * scale) continue;
+        const int a = std::min(up, down), b = std::max(up, down), sign = up == a ? 1 : -1;
+        for (const auto& [other, index] : edges_of[a]) {
+          if (other != b) continue;
+          if (upper_sign[index] == 0) upper_sign[index] = sign;
+          between[index] = upper_sign[index] == sign && between[index] >= 0 ? between[index] + 1 : -1;
+          break;
+        }
+      }
+    }
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (between[e] < kMinBetweenColumnsAt640 * scale) continue;
+      EdgeVotes& ev = edges[e];
+      const int sign = upper_sign[e];  // L_lower - L_upper = sign * (L_b - L_a) >= 2
+      for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
+        if (sign * (i - kMaxStep) < 2) ev.votes[i] = ev.shadow_fallback[i] = 0.f;
+      }
+      // The shadow's and the flank's step of one: their columns vote by spacing, as above.
+      if (ev.shadow_columns > 0) {
+        for (int i = 0; i < 2 * kMaxStep + 1; ++i) ev.votes[i] += ev.shadow_fallback[i];
+      }
+      ev.shadow_columns = ev.flank_columns = 0;
     }
   }
   for (EdgeVotes& ev : edges) {

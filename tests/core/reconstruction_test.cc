@@ -440,6 +440,57 @@ TEST(Reconstruction, LinesBendingOverACreaseAlongTheirCourseAreCut) {
   EXPECT_GE(m.ids_on, 0.995);
 }
 
+// Labelling step 1: lines 0-3 run across the photo, lines 5-9 only over columns 100-179. Over
+// columns 100-159 a laser shadow separates line 3 from line 5 (a step of one, 60 columns, the
+// heaviest vote); over 160-179 line 4 lies between them: so line 5 is two ids below line 3,
+// and the shadow's step of one cannot hold (the upper lip, realistic head seed 9). With the
+// rule off the lower lines come out one id too low and line 4 is dropped.
+TEST(Labelling, ALineBetweenTwoOthersElsewhereOverrulesAShadowsStepOfOne) {
+  const Rig rig = MakePrototypeRig(640);
+  auto label = [&](bool use_lines_between) {
+    LinePeaks peaks;
+    peaks.image_size = cv::Size(640, 480);
+    peaks.columns.assign(640, {});
+    for (int u = 20; u < 300; ++u) {
+      for (int line = 0; line < 10; ++line) {
+        const bool lower = line >= 5, piece = line == 4;
+        if ((lower && (u < 100 || u >= 180)) || (piece && (u < 160 || u >= 180))) continue;
+        LinePeak p;
+        p.u = u;
+        p.v = 100.f + 6.f * line;
+        p.intensity = 150.f;
+        p.width_px = 2.5f;
+        p.shadow_below = line == 3 && u >= 100 && u < 160;
+        peaks.columns[u].push_back(p);
+      }
+    }
+    std::vector<Segment> segments = GroupIntoSegments(peaks, SegmentOptions{});
+    LabelOptions o;
+    o.use_lines_between = use_lines_between;
+    o.check_surface_continuity = false;  // the rows are no surface the rig would see
+    LabelSegments(segments, rig, o);
+    std::map<int, int> id_of_row;  // the line at each row: its segments' id (-1 dropped)
+    for (const Segment& s : segments) id_of_row[static_cast<int>(std::lround(s.peaks[0].v))] = s.line_id;
+    return id_of_row;
+  };
+  const auto on = label(true), off = label(false);
+  for (int line = 0; line < 10; ++line) EXPECT_EQ(on.at(100 + 6 * line), line) << "line " << line;
+  EXPECT_EQ(off.at(100 + 6 * 5), 4);
+  EXPECT_EQ(off.at(100 + 6 * 4), -1);
+}
+
+// The same on the realistic head at noise seed 9 (held out from the tuning until then): the
+// shadow over the upper lip voted one step where the lip's top flank holds a line between
+// (> 4 mm 1.44 %, the lips one id off); with the rule 0.10 %.
+TEST(Reconstruction, TheUpperLipsFlankLineOverrulesTheShadowAboveTheLip) {
+  ReconstructionOptions off;
+  off.labels.use_lines_between = false;
+  const OffOn m = MeasureOffOn("head", "realistic", 9, off);
+  EXPECT_GT(m.over_off, 0.01);
+  EXPECT_LE(m.over_on, 0.002);
+  EXPECT_GE(m.ids_on, 0.995);
+}
+
 // Segments: at the left cheek's outer rim, which crosses the lines obliquely, a face line
 // behind the rim ran on into the cheek's line an id higher 8 columns past the point where the
 // lines above and below it switch, and its texture steps there (93 -> 79). At noise seed 12

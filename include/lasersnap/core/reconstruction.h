@@ -222,6 +222,10 @@ struct LabelOptions {
   // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
   // the id steps by one, and the depth check does not predict across it (labelling.cc).
   bool use_near_flanks = true;
+  // Beyond the paper: two segments with a third solid line between them along a run of columns
+  // are two ids apart at least (lines never cross), so their votes for a smaller step, a laser
+  // shadow's or a flank's step of one among them, are dropped (labelling.cc, step 1).
+  bool use_lines_between = true;
   // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
   // factor cast no vote (they lie on either side of a silhouette). 0 = off.
   double max_vote_albedo_ratio = 1.6;
