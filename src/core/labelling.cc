@@ -221,7 +221,8 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     int columns = 0;                                // columns with a prediction
     int edge_columns = 0;                           // columns where a depth edge cut the search
   };
-  auto vote = [&](int s) {
+  // cut_at_rims: nor across a nearer surface's dark rim (LinePeak::rim_below).
+  auto vote = [&](int s, bool cut_at_rims) {
     Votes votes;
     const int id = label[s] - top;
     struct Near {
@@ -261,7 +262,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       int num_above = 0, num_below = 0;
       const auto first_below = FirstAtOrBelow(col, p.v);
       // Not across a nearer surface's top flank: the surfaces either side are not one.
-      auto is_edge = [&](const Entry& e) { return use_flanks && e.flank_below; };
+      auto is_edge = [&](const Entry& e) { return (use_flanks && e.flank_below) || (cut_at_rims && e.rim_below); };
       bool cut = false;
       for (auto it = first_below; it != col.begin() && num_above < 2;) {
         --it;
@@ -329,7 +330,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     changed = false;
     for (int s = 0; s < num_segments; ++s) {
       if (!labelled[s] || trusted[s]) continue;
-      const Votes votes = vote(s);
+      const Votes votes = vote(s, false);
       const int k = best_offset(votes);
       const int own = votes.agree[kMaxOffset], best = votes.agree[k + kMaxOffset];
       if (own >= kMinAgreeing && own >= best) {
@@ -348,11 +349,17 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     if (!trusted[s]) labelled[s] = false;
   }
   // Longer segments: moved when their neighbours clearly prefer another id, dropped when no id
-  // reconciles them with their neighbours.
+  // reconciles them with their neighbours. Their depths are not predicted across a nearer
+  // surface's dark rim either: the upper lip's top line (realistic head, noise seed 23, 25
+  // peaks) has the lip's rim above it in half its columns and its top flank in the others; the
+  // lip's lines below, extrapolated, put it one id lower and moved it (> 4 mm 0.61 -> 0.16 %).
+  // Realistic head, seeds 1-30: mean 0.146 -> 0.131 %; no other photo moved by more than 0.02
+  // points. Not for the fragments: cut there too, fewer are vouched for, and the harsh ball,
+  // pot and head lose 0.4-1.5 points of coverage.
   for (int s = 0; s < num_segments; ++s) {
     if (!labelled[s] || length(s) <= kTrustedLength || length(s) > kMaxCheckedLength) continue;
     trusted[s] = false;  // not its own witness
-    const Votes votes = vote(s);
+    const Votes votes = vote(s, true);
     trusted[s] = true;
     if (votes.columns < 4) continue;
     // Below a flank in most columns (the top line of a lip): the columns left to predict from
