@@ -491,37 +491,32 @@ TEST(Reconstruction, TheUpperLipsFlankLineOverrulesTheShadowAboveTheLip) {
   EXPECT_GE(m.ids_on, 0.995);
 }
 
+// The realistic head at a noise seed meets the realistic targets: at most 0.2 % of the
+// vertices more than 4 mm off, ids right for 99.5 % of the samples.
+void ExpectRealisticHeadTargets(unsigned seed) {
+  const auto head = sim::MakeScene("head");
+  const sim::RasterShot shot = RenderShot(*head, "realistic", seed);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
+  const double ids = IdAccuracy(r, *head, shot.rig);
+  std::printf("realistic head seed %u: > 4 mm %.3f %%, ids %.3f %%\n", seed, 100 * over, 100 * ids);
+  EXPECT_LE(over, 0.002);
+  EXPECT_GE(ids, 0.995);
+}
+
 // Labelling step 6: the upper lip's top line (25 peaks) has the lip's dark rim above it in half
 // its columns and its top flank in the others. The depth check extrapolated the lip's lines
 // below up to it and moved it one id lower (realistic head, noise seed 23, held out from the
 // tuning until then: > 4 mm 0.61 %, ids 99.64 %); it no longer predicts across such a rim for
 // the longer segments: 0.16 %, 99.86 %.
-TEST(Reconstruction, TheDepthCheckDoesNotMoveTheUpperLipsTopLineAcrossItsRim) {
-  const auto head = sim::MakeScene("head");
-  const sim::RasterShot shot = RenderShot(*head, "realistic", 23);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
-  const double ids = IdAccuracy(r, *head, shot.rig);
-  std::printf("realistic head seed 23: > 4 mm %.3f %%, ids %.3f %%\n", 100 * over, 100 * ids);
-  EXPECT_LE(over, 0.002);
-  EXPECT_GE(ids, 0.995);
-}
+TEST(Reconstruction, TheDepthCheckDoesNotMoveTheUpperLipsTopLineAcrossItsRim) { ExpectRealisticHeadTargets(23); }
 
 // Segments: at the left cheek's outer rim, which crosses the lines obliquely, a face line
 // behind the rim ran on into the cheek's line an id higher 8 columns past the point where the
 // lines above and below it switch, and its texture steps there (93 -> 79). At noise seed 12
 // (held out from the tuning until then) > 4 mm 0.39 %, ids 99.56 %; cut at the line's own step
 // (SplitAtOcclusionJunctions reaching max_gap columns on), 0.15 % and 99.85 %.
-TEST(Reconstruction, TheLeftCheeksObliqueRimIsCutWhereTheLineItselfSteps) {
-  const auto head = sim::MakeScene("head");
-  const sim::RasterShot shot = RenderShot(*head, "realistic", 12);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
-  const double ids = IdAccuracy(r, *head, shot.rig);
-  std::printf("realistic head seed 12: > 4 mm %.3f %%, ids %.3f %%\n", 100 * over, 100 * ids);
-  EXPECT_LE(over, 0.002);
-  EXPECT_GE(ids, 0.995);
-}
+TEST(Reconstruction, TheLeftCheeksObliqueRimIsCutWhereTheLineItselfSteps) { ExpectRealisticHeadTargets(12); }
 
 // Labelling step 1: at the ball's lower left a receding rim loses every other line, and one
 // 32 px cell of the spacing estimate holds only two-step gaps (8.2 px, where its neighbours
