@@ -868,10 +868,15 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   std::vector<EdgeVotes> edges;
   std::vector<std::pair<int, int>> edge_ends;
   std::vector<std::vector<std::pair<int, int>>> edges_of(num_segments);  // a -> (b, edge index)
-  auto edge = [&](int a, int b) -> EdgeVotes& {
+  // The index of a's edge to b (a < b), -1 when they have none yet.
+  auto find_edge = [&](int a, int b) {
     for (const auto& [other, index] : edges_of[a]) {
-      if (other == b) return edges[index];
+      if (other == b) return index;
     }
+    return -1;
+  };
+  auto edge = [&](int a, int b) -> EdgeVotes& {
+    if (const int index = find_edge(a, b); index >= 0) return edges[index];
     edges_of[a].push_back({b, static_cast<int>(edges.size())});
     edge_ends.push_back({a, b});
     return edges.emplace_back();
@@ -978,12 +983,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
         if (up == down || up == mid || mid == down) continue;
         if (static_cast<int>(segments[mid].peaks.size()) < kMinBetweenPeaksAt640 * scale) continue;
         const int a = std::min(up, down), b = std::max(up, down), sign = up == a ? 1 : -1;
-        for (const auto& [other, index] : edges_of[a]) {
-          if (other != b) continue;
-          if (upper_sign[index] == 0) upper_sign[index] = sign;
-          between[index] = upper_sign[index] == sign && between[index] >= 0 ? between[index] + 1 : -1;
-          break;
-        }
+        const int index = find_edge(a, b);
+        if (index < 0) continue;
+        if (upper_sign[index] == 0) upper_sign[index] = sign;
+        between[index] = upper_sign[index] == sign && between[index] >= 0 ? between[index] + 1 : -1;
       }
     }
     for (size_t e = 0; e < edges.size(); ++e) {

@@ -397,15 +397,20 @@ TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
 struct OffOn {
   double over_off, ids_off, over_on, ids_on;
 };
+// The share of the mesh's vertices more than 4 mm off and the id accuracy of one photo pair
+// reconstructed with options o.
+std::pair<double, double> OverAndIds(const sim::RasterShot& shot, const sim::Scene& scene,
+                                     const ReconstructionOptions& o) {
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o);
+  return {sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, scene, 4.0).fraction_over_threshold,
+          IdAccuracy(r, scene, shot.rig)};
+}
+
 OffOn MeasureOffOn(const std::string& scene_name, const std::string& preset, unsigned seed,
                    const ReconstructionOptions& off) {
   const auto scene = sim::MakeScene(scene_name);
   const sim::RasterShot shot = RenderShot(*scene, preset, seed);
-  auto measure = [&](const ReconstructionOptions& o) {
-    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, o);
-    return std::pair{sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0).fraction_over_threshold,
-                     IdAccuracy(r, *scene, shot.rig)};
-  };
+  auto measure = [&](const ReconstructionOptions& o) { return OverAndIds(shot, *scene, o); };
   const auto [over_off, ids_off] = measure(off);
   const auto [over_on, ids_on] = measure(ReconstructionOptions{});
   std::printf("%s %s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", scene_name.c_str(), preset.c_str(), seed,
@@ -496,9 +501,7 @@ TEST(Reconstruction, TheUpperLipsFlankLineOverrulesTheShadowAboveTheLip) {
 void ExpectRealisticHeadTargets(unsigned seed) {
   const auto head = sim::MakeScene("head");
   const sim::RasterShot shot = RenderShot(*head, "realistic", seed);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const double over = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
-  const double ids = IdAccuracy(r, *head, shot.rig);
+  const auto [over, ids] = OverAndIds(shot, *head, ReconstructionOptions{});
   std::printf("realistic head seed %u: > 4 mm %.3f %%, ids %.3f %%\n", seed, 100 * over, 100 * ids);
   EXPECT_LE(over, 0.002);
   EXPECT_GE(ids, 0.995);
