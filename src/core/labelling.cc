@@ -62,6 +62,9 @@ void LabelOptions::Check() const {
   if (!(min_patch_border_agreement >= 0.0 && min_patch_border_agreement <= 1.0)) {
     ThrowUsage("min patch border agreement must be in [0, 1]");
   }
+  if (!(depth_edge_step_fraction > 0.0 && depth_edge_step_fraction <= 4.0)) {
+    ThrowUsage("depth edge step fraction must be in (0, 4]");
+  }
   if (!(min_moved_fragment_coverage >= 0.0 && min_moved_fragment_coverage <= 1.0)) {
     ThrowUsage("min moved fragment coverage must be in [0, 1]");
   }
@@ -193,7 +196,7 @@ double NominalSpacingPx(const Rig& rig) {
 // Returns the number of segments moved to another id (the caller re-checks the line order).
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
-                           bool use_flanks, double min_moved_coverage, std::vector<int>& label,
+                           bool use_flanks, double min_moved_coverage, double edge_step_fraction, std::vector<int>& label,
                            std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
@@ -285,9 +288,15 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       else continue;
       // A depth edge between the neighbours (the underside of a nose above the face): when
       // each side's own prediction (extrapolated from two lines, or one line's depth) differs
-      // from the other side's by more than a line's depth step, p lies on one of the two
+      // from the other side's by more than half a line's depth step, p lies on one of the two
       // surfaces, and an id agrees when it fits either side. The interpolation across the edge
       // puts p on neither: it moved the nose's lowest lines one id down on the clean head.
+      // Half a step, not a whole one: below a cheek's lower rim the face behind lies about
+      // 6-8 mm farther than the cheek (a line step is ~9 mm at 42 cm); the midpoint between the
+      // two sides was nearer the id above, and fragments of the face's line just below the rim
+      // were moved one id up (realistic head, noise seeds 14 and 20: > 4 mm 0.219 -> 0.146 %,
+      // 0.287 -> 0.157 %; seeds 1-30, mean 0.131 -> 0.120 %, none worse; every other scene
+      // and preset within 0.01 points).
       double z_other = 0.0;
       bool edge = false;
       if (num_above >= 1 && num_below >= 1 && num_above + num_below >= 3) {
@@ -295,7 +304,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         const double z_below = num_below == 2 ? along(below[0], below[1], p.v) : below[0].z;
         const int i0 = std::clamp(id, 0, num_lines - 2);
         const double line_step = std::abs(depth_here(i0 + 1) - depth_here(i0));
-        if (std::abs(z_above - z_below) > line_step) {
+        if (std::abs(z_above - z_below) > edge_step_fraction * line_step) {
           edge = true;
           z_expected = z_above;
           z_other = z_below;
@@ -1329,7 +1338,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
-                               options.min_moved_fragment_coverage, label, labelled) > 0) enforce_order();
+                               options.min_moved_fragment_coverage, options.depth_edge_step_fraction, label,
+                               labelled) > 0) enforce_order();
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {

@@ -514,6 +514,21 @@ void ExpectRealisticHeadTargets(unsigned seed) {
 // the longer segments: 0.16 %, 99.86 %.
 TEST(Reconstruction, TheDepthCheckDoesNotMoveTheUpperLipsTopLineAcrossItsRim) { ExpectRealisticHeadTargets(23); }
 
+// Labelling step 6: below a cheek's lower rim the face behind lies 6-8 mm farther than the
+// cheek, less than a line's depth step (~9 mm). When only a whole step between the two sides'
+// own predictions made a depth edge, the depth check interpolated between the cheek's line
+// above and the face's line below, and moved fragments of the face's line just below the rim
+// one id up (noise seed 20, held out from the tuning until then: > 4 mm 0.29 %, ids 99.78 %).
+// Half a step: 0.16 %, 99.90 %.
+TEST(Reconstruction, TheDepthCheckSeesTheStepBelowACheeksRim) {
+  ReconstructionOptions off;
+  off.labels.depth_edge_step_fraction = 1.0;
+  const OffOn m = MeasureOffOn("head", "realistic", 20, off);
+  EXPECT_GT(m.over_off, 0.0025);
+  EXPECT_LE(m.over_on, 0.002);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.0005);
+}
+
 // Segments: at the left cheek's outer rim, which crosses the lines obliquely, a face line
 // behind the rim ran on into the cheek's line an id higher 8 columns past the point where the
 // lines above and below it switch, and its texture steps there (93 -> 79). At noise seed 12

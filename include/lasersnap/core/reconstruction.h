@@ -217,6 +217,10 @@ struct LabelOptions {
   // The depth check moves a short segment to another id only when at least this share of its
   // columns have neighbours to predict its depth from. 0 = any number (at least three).
   double min_moved_fragment_coverage = 0.5;
+  // The depth check takes the neighbours above and below a segment for two surfaces (a depth
+  // edge: either side's depth agrees) when their own predictions differ by more than this share
+  // of a line's depth step; else it interpolates between them.
+  double depth_edge_step_fraction = 0.5;
   // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
   bool use_laser_shadows = true;
   // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
