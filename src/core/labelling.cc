@@ -191,12 +191,20 @@ double NominalSpacingPx(const Rig& rig) {
 //    it crosses a cheek's outer rim into the face's lines) moved it, it became trusted, and the
 //    strip of fragments below it followed it one id off (realistic head, noise seed 5: > 4 mm
 //    0.38 -> 0.07 %, ids 99.63 -> 99.94 %; seed 2: 0.30 -> 0.16 %).
+//    The move must also hold in the columns that do not interpolate between one line above
+//    and one below with a line between them missing (direct_moves_only): a missing line there
+//    is hidden, most often by a rim, and the two lines may lie on two surfaces whose depths the
+//    interpolation mixes. Realistic head, seeds 1-30: mean > 4 mm 0.120 -> 0.115 % (seed 18
+//    0.128 -> 0.071 %), none worse; at 1280 and 1600 px (seeds 1-6) the realistic heads'
+//    means 0.086 -> 0.075 % and 0.163 -> 0.087 %, the harsh ones' 0.226 -> 0.211 % and
+//    0.312 -> 0.261 %; every other scene unchanged.
 // Depths use the pinhole model without undistortion: neighbours a few pixels apart share the
 // distortion, and only their difference matters.
 // Returns the number of segments moved to another id (the caller re-checks the line order).
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
-                           bool use_flanks, double min_moved_coverage, double edge_step_fraction, std::vector<int>& label,
+                           bool use_flanks, double min_moved_coverage, double edge_step_fraction,
+                           bool direct_moves_only, std::vector<int>& label,
                            std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
@@ -223,6 +231,10 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     std::array<int, 2 * kMaxOffset + 1> agree{};  // index k + kMaxOffset: id + k agrees
     int columns = 0;                                // columns with a prediction
     int edge_columns = 0;                           // columns where a depth edge cut the search
+    // The same, without the columns whose prediction interpolates between one line above and
+    // one below with a line between them missing (see the fragments' moves).
+    std::array<int, 2 * kMaxOffset + 1> agree_direct{};
+    int direct_columns = 0;
   };
   // cut_at_rims: nor across a nearer surface's dark rim (LinePeak::rim_below).
   auto vote = [&](int s, bool cut_at_rims) {
@@ -311,6 +323,7 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         }
       }
       const int above_id = num_above ? above[0].id : -1, below_id = num_below ? below[0].id : num_lines;
+      const bool across_hidden = num_above == 1 && num_below == 1 && below_id - above_id >= 3;
       bool any = false;
       for (int k = -kMaxOffset; k <= kMaxOffset; ++k) {
         const int i = id + k;
@@ -320,9 +333,11 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         const double step = std::abs(depth_here(i + 1 < num_lines ? i + 1 : i - 1) - z);
         if (std::abs(z - z_expected) < 0.5 * step || (edge && std::abs(z - z_other) < 0.5 * step)) {
           ++votes.agree[k + kMaxOffset];
+          if (!across_hidden) ++votes.agree_direct[k + kMaxOffset];
         }
       }
       votes.columns += any;
+      if (!across_hidden) votes.direct_columns += any;
     }
     return votes;
   };
@@ -346,7 +361,10 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
         trusted[s] = true;
         changed = true;
       } else if (k != 0 && best >= kMinAgreeing && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns &&
-                 votes.columns >= min_moved_coverage * ((length(s) + scale - 1) / scale)) {
+                 votes.columns >= min_moved_coverage * ((length(s) + scale - 1) / scale) &&
+                 (!direct_moves_only || (votes.agree_direct[k + kMaxOffset] >= kMinAgreeing &&
+                                         votes.agree_direct[k + kMaxOffset] >= 0.6 * votes.direct_columns &&
+                                         votes.agree_direct[kMaxOffset] <= 0.25 * votes.direct_columns))) {
         label[s] += k;
         trusted[s] = true;
         changed = true;
@@ -1338,8 +1356,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
-                               options.min_moved_fragment_coverage, options.depth_edge_step_fraction, label,
-                               labelled) > 0) enforce_order();
+                               options.min_moved_fragment_coverage, options.depth_edge_step_fraction,
+                               options.direct_fragment_moves, label, labelled) > 0) enforce_order();
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {

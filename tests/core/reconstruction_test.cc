@@ -529,6 +529,19 @@ TEST(Reconstruction, TheDepthCheckSeesTheStepBelowACheeksRim) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.0005);
 }
 
+// Labelling step 6: the depth check moves a fragment only if the move holds without the
+// columns that interpolate between one line above and one below with a line missing between
+// them (hidden by a rim: the two may lie on two surfaces). Realistic head, noise seed 18 (held
+// out from the tuning until then): > 4 mm 0.128 -> 0.071 %, ids 99.91 -> 99.94 %.
+TEST(Reconstruction, TheDepthCheckDoesNotMoveFragmentsOnInterpolationsAcrossAHiddenLine) {
+  ReconstructionOptions off;
+  off.labels.direct_fragment_moves = false;
+  const OffOn m = MeasureOffOn("head", "realistic", 18, off);
+  EXPECT_GT(m.over_off, m.over_on + 0.0004);
+  EXPECT_LE(m.over_on, 0.001);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.0002);
+}
+
 // Segments: at the left cheek's outer rim, which crosses the lines obliquely, a face line
 // behind the rim ran on into the cheek's line an id higher 8 columns past the point where the
 // lines above and below it switch, and its texture steps there (93 -> 79). At noise seed 12
@@ -553,10 +566,12 @@ TEST(Reconstruction, ACellSeeingEveryOtherLineTakesHalfItsSpacing) {
 // evidence of 3 of its 18 columns (the others had no trusted lines near); moved, it was
 // trusted, and the fragments below it followed one id off. A move now needs predictions in half
 // the fragment's columns. Realistic head, noise seed 5: > 4 mm 0.38 -> 0.07 %, ids 99.63 ->
-// 99.94 %.
+// 99.94 %. (direct_fragment_moves, added later, refuses that move too: with only this rule
+// off, 0.07 %. It is off here to keep this rule's own check: both off, 0.79 %.)
 TEST(Reconstruction, TheDepthCheckMovesAFragmentOnlyOnMostOfItsColumns) {
   ReconstructionOptions off;
   off.labels.min_moved_fragment_coverage = 0.0;
+  off.labels.direct_fragment_moves = false;
   const OffOn m = MeasureOffOn("head", "realistic", 5, off);
   EXPECT_GT(m.over_off, 0.003);
   EXPECT_LE(m.over_on, 0.0015);

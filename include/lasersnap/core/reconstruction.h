@@ -221,6 +221,10 @@ struct LabelOptions {
   // edge: either side's depth agrees) when their own predictions differ by more than this share
   // of a line's depth step; else it interpolates between them.
   double depth_edge_step_fraction = 0.5;
+  // The depth check moves a short segment only if the move also holds without the columns
+  // that interpolate its depth between one line above and one below with a line between them
+  // missing (hidden: the two may lie on two surfaces).
+  bool direct_fragment_moves = true;
   // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
   bool use_laser_shadows = true;
   // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
