@@ -540,6 +540,47 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
   return weak;
 }
 
+// 2b'. Weakly attached regions (beyond the paper). The same test on regions: the segments
+// joined by any satisfied vote of weight >= 1 (a column with a one-step gap, or more). A block
+// of short lines with a protrusion's shift (the nose under harsh imaging) can hold its ids
+// among its own fragments, which share its offset and count as the block's attachment in 2b,
+// while the region of them all hangs on the face by a few columns of gaps of three to five
+// lines (weights 0.2-0.3). The depth check does not catch it: the region's longer lines vouch
+// for its fragments. Regions of min_peaks or more that do not hold the anchor and whose
+// satisfied votes to the rest weigh less than min_attachment are returned, to be dropped.
+// Measured over noise seeds 1-30: the harsh head's mean > 4 mm 13.09 -> 12.89 % (seed 4 15.8
+// -> 12.6 %, its nose; seed 29 19.2 -> 17.4 %; seed 13 17.3 -> 17.7 % the worst loss), the harsh
+// pot's 0.153 -> 0.140 %; no realistic or clean photo, and none at 1280 or 1600 px (seeds 1-6),
+// moved by more than 0.01 points.
+std::vector<char> WeaklyAttachedRegions(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                        const std::vector<int>& label, const std::vector<Segment>& segments,
+                                        int anchor_segment, double min_attachment, int min_peaks) {
+  const int n = static_cast<int>(graph.size());
+  std::vector<char> weak(n, 0);
+  if (min_attachment <= 0) return weak;
+  const std::vector<int> region = BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return nb.weight >= 1.0f && Satisfied(label, component, a, nb);
+  });
+  std::vector<double> attachment(n, 0.0);
+  std::vector<int> peaks(n, 0);
+  for (int a = 0; a < n; ++a) {
+    if (label[a] == INT32_MIN) continue;
+    peaks[region[a]] += static_cast<int>(segments[a].peaks.size());
+    for (const Neighbour& nb : graph[a]) {
+      if (region[nb.other] != region[a] && Satisfied(label, component, a, nb)) attachment[region[a]] += nb.weight;
+    }
+  }
+  const int anchor = region[anchor_segment];
+  for (int a = 0; a < n; ++a) {
+    const int r = region[a];
+    if (r != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
+        attachment[r] < min_attachment && peaks[r] >= min_peaks) {
+      weak[a] = 1;
+    }
+  }
+  return weak;
+}
+
 // 2d. Segments the skeleton no longer reaches (beyond the paper). The ids of the skeleton come
 // from chains of votes; where the blocks dropped by 2b and 2c (a weakly attached block, an
 // ambiguous patch) were the only links between a region and the rest, the region's ids came
@@ -1215,8 +1256,14 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   for (int s = 0; s < num_segments; ++s) labelled[s] = component[s] == main_comp;
   // Blocks that hang on the skeleton by a thread are dropped, not placed as islands: the
   // island rule would put them where the same few ambiguous gaps say.
-  const std::vector<char> weak = WeaklyAttachedBlocks(graph, component, label, segments, roots.front(),
-                                                      options.min_block_attachment, kMaxCheckedLengthAt640 * WidthScale(rig));
+  std::vector<char> weak = WeaklyAttachedBlocks(graph, component, label, segments, roots.front(),
+                                                options.min_block_attachment, kMaxCheckedLengthAt640 * WidthScale(rig));
+  if (options.drop_weakly_attached_regions) {
+    const std::vector<char> weak_region =
+        WeaklyAttachedRegions(graph, component, label, segments, roots.front(), options.min_block_attachment,
+                              kMinPatchPeaksAt640 * WidthScale(rig));
+    for (int s = 0; s < num_segments; ++s) weak[s] = weak[s] || weak_region[s];
+  }
   for (int s = 0; s < num_segments; ++s) {
     if (weak[s]) labelled[s] = 0;
   }

@@ -594,6 +594,18 @@ TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
   // At 2x supersampling: ScenesKeepTheirIdsUnderAnotherRenderingsBlur.
 }
 
+// Labelling 2b': under harsh imaging the nose's lines hold their ids among themselves, but the
+// region of them hangs on the face by a few columns of gaps of three to five lines; at noise
+// seed 4 it came out two ids off (224 wrong samples). Dropped, not guessed: > 4 mm 15.8 ->
+// 12.6 %, ids 84.6 -> 89.7 %.
+TEST(Reconstruction, ARegionHangingOnAFewWideGapsIsDropped) {
+  ReconstructionOptions off;
+  off.labels.drop_weakly_attached_regions = false;
+  const OffOn m = MeasureOffOn("head", "harsh", 4, off);
+  EXPECT_GT(m.over_off, m.over_on + 0.02);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.03);
+}
+
 // Labelling 2d: under harsh imaging at 640 px the head's lips are an ambiguous patch (2c) and
 // dropped; at noise seed 2 the lower face's ids had come through them only, two to four lines
 // off. With the lips gone nothing links it to the rest: it is dropped too, not guessed.

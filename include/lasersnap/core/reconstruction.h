@@ -244,6 +244,10 @@ struct LabelOptions {
   // the depth check, whose agreeing votes to the rest weigh less than this (about one per
   // column), is dropped (labelling.cc, WeaklyAttachedBlocks). 0 = off.
   double min_block_attachment = 3.0;
+  // Beyond the paper: the same for regions, the segments joined by any agreeing vote of a
+  // column or more: one of 60 peaks or more (per 640 px) whose agreeing votes to the rest weigh
+  // less than min_block_attachment is dropped (labelling.cc, WeaklyAttachedRegions).
+  bool drop_weakly_attached_regions = true;
   // Beyond the paper: a patch of lines held together by long overlaps whose votes across its
   // border agree with its ids by less than this share of their weight is dropped
   // (labelling.cc, AmbiguousBlocks). 0 = off.
