@@ -504,6 +504,32 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
   }
 }
 
+// The segments of groups (segment -> its group's root) that do not hold the anchor, whose
+// satisfied votes to other groups weigh less than min_attachment, and whose root passes
+// big_enough: 2b and 2b' below.
+template <typename BigEnough>
+std::vector<char> WeaklyAttachedGroups(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                       const std::vector<int>& label, const std::vector<int>& group, int anchor_segment,
+                                       double min_attachment, BigEnough&& big_enough) {
+  const int n = static_cast<int>(graph.size());
+  std::vector<char> weak(n, 0);
+  std::vector<double> attachment(n, 0.0);
+  for (int a = 0; a < n; ++a) {
+    for (const Neighbour& nb : graph[a]) {
+      if (group[nb.other] != group[a] && Satisfied(label, component, a, nb)) attachment[group[a]] += nb.weight;
+    }
+  }
+  const int anchor = group[anchor_segment];
+  for (int a = 0; a < n; ++a) {
+    const int r = group[a];
+    if (r != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
+        attachment[r] < min_attachment && big_enough(r)) {
+      weak[a] = 1;
+    }
+  }
+  return weak;
+}
+
 // 2b. Weakly attached blocks (beyond the paper). Blocks of segments joined by satisfied votes of
 // weight >= 3 (as in MoveRigidBlocks) hold their relative ids firmly; a block's id offset against
 // the rest of the skeleton comes from the votes that leave it. When those agreeing votes weigh
@@ -517,27 +543,14 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
                                        const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
                                        double min_attachment, int min_longest) {
   const int n = static_cast<int>(graph.size());
-  std::vector<char> weak(n, 0);
-  if (min_attachment <= 0) return weak;
+  if (min_attachment <= 0) return std::vector<char>(n, 0);
   const std::vector<int> block = RigidBlockRoots(graph, component, label);
-  std::vector<double> attachment(n, 0.0);
   std::vector<int> longest(n, 0);
   for (int a = 0; a < n; ++a) {
-    const int ra = block[a];
-    longest[ra] = std::max(longest[ra], static_cast<int>(segments[a].peaks.size()));
-    for (const Neighbour& nb : graph[a]) {
-      if (block[nb.other] != ra && Satisfied(label, component, a, nb)) attachment[ra] += nb.weight;
-    }
+    longest[block[a]] = std::max(longest[block[a]], static_cast<int>(segments[a].peaks.size()));
   }
-  const int anchor = block[anchor_segment];
-  for (int a = 0; a < n; ++a) {
-    const int ra = block[a];
-    if (ra != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
-        attachment[ra] < min_attachment && longest[ra] > min_longest) {
-      weak[a] = 1;
-    }
-  }
-  return weak;
+  return WeaklyAttachedGroups(graph, component, label, block, anchor_segment, min_attachment,
+                              [&](int root) { return longest[root] > min_longest; });
 }
 
 // 2b'. Weakly attached regions (beyond the paper). The same test on regions: the segments
@@ -556,29 +569,16 @@ std::vector<char> WeaklyAttachedRegions(const std::vector<std::vector<Neighbour>
                                         const std::vector<int>& label, const std::vector<Segment>& segments,
                                         int anchor_segment, double min_attachment, int min_peaks) {
   const int n = static_cast<int>(graph.size());
-  std::vector<char> weak(n, 0);
-  if (min_attachment <= 0) return weak;
+  if (min_attachment <= 0) return std::vector<char>(n, 0);
   const std::vector<int> region = BlockRoots(graph, [&](int a, const Neighbour& nb) {
     return nb.weight >= 1.0f && Satisfied(label, component, a, nb);
   });
-  std::vector<double> attachment(n, 0.0);
   std::vector<int> peaks(n, 0);
   for (int a = 0; a < n; ++a) {
-    if (label[a] == INT32_MIN) continue;
-    peaks[region[a]] += static_cast<int>(segments[a].peaks.size());
-    for (const Neighbour& nb : graph[a]) {
-      if (region[nb.other] != region[a] && Satisfied(label, component, a, nb)) attachment[region[a]] += nb.weight;
-    }
+    if (label[a] != INT32_MIN) peaks[region[a]] += static_cast<int>(segments[a].peaks.size());
   }
-  const int anchor = region[anchor_segment];
-  for (int a = 0; a < n; ++a) {
-    const int r = region[a];
-    if (r != anchor && label[a] != INT32_MIN && component[a] == component[anchor_segment] &&
-        attachment[r] < min_attachment && peaks[r] >= min_peaks) {
-      weak[a] = 1;
-    }
-  }
-  return weak;
+  return WeaklyAttachedGroups(graph, component, label, region, anchor_segment, min_attachment,
+                              [&](int root) { return peaks[root] >= min_peaks; });
 }
 
 // 2d. Segments the skeleton no longer reaches (beyond the paper). The ids of the skeleton come
