@@ -7,6 +7,7 @@
 
 #include "commands.h"
 #include "lasersnap/core/error.h"
+#include "lasersnap/core/memory.h"
 #include "lasersnap/version.h"
 
 namespace {
@@ -33,6 +34,7 @@ void PrintError(const std::string& message) {
 
 int main(int argc, char** argv) {
   using lasersnap::ExitCode;
+  lasersnap::RetainFreedMemory();
   if (argc < 2) {
     PrintUsage(stderr);
     return static_cast<int>(ExitCode::kUsage);

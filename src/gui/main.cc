@@ -3,10 +3,13 @@
 #include <QFileInfo>
 #include <QStringList>
 
+#include "lasersnap/core/memory.h"
 #include "main_window.h"
 #include "mesh_viewport.h"
 
 int main(int argc, char** argv) {
+  // Repeated reconstructions (every parameter change) reuse their memory: memory.h.
+  lasersnap::RetainFreedMemory();
   // QVTKOpenGLNativeWidget needs its OpenGL format as the default before QApplication.
   lasersnap::gui::InstallVtkSurfaceFormat();
   QApplication app(argc, argv);

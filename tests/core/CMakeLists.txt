@@ -2,6 +2,7 @@ lasersnap_test(core raster_geometry SRCS raster_geometry_test.cc DEPS lasersnap_
 lasersnap_test(core line_extraction SRCS line_extraction_test.cc DEPS lasersnap_core)
 lasersnap_test(core cleanup SRCS cleanup_test.cc DEPS lasersnap_core)
 lasersnap_test(core hole_fill SRCS hole_fill_test.cc DEPS lasersnap_core)
+lasersnap_test(core memory SRCS memory_test.cc DEPS lasersnap_core)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/reconstruction_test.cc)
   lasersnap_test(core reconstruction SRCS reconstruction_test.cc
                  DEPS lasersnap_core lasersnap_io lasersnap_sim TIMEOUT 900)
