@@ -8,7 +8,6 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "lasersnap/core/memory.h"
 #include "lasersnap/core/reconstruction.h"
 #include "lasersnap/sim/raster_render.h"
 #include "lasersnap/sim/scene.h"
@@ -126,13 +125,3 @@ BENCHMARK(BM_BuildMesh) LASERSNAP_SIZES;
 
 }  // namespace
 }  // namespace lasersnap
-
-// As the applications run: freed memory is kept for the next iteration (memory.h).
-int main(int argc, char** argv) {
-  lasersnap::RetainFreedMemory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}

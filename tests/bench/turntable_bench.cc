@@ -12,7 +12,6 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "lasersnap/core/memory.h"
 #include "lasersnap/sim/turntable_render.h"
 #include "lasersnap/turntable/scan.h"
 
@@ -94,13 +93,3 @@ BENCHMARK(BM_Turntable400Frames)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)-
     ->ReportAggregatesOnly(false)->UseRealTime();
 
 }  // namespace
-
-// As the applications run: freed memory is kept for the next iteration (memory.h).
-int main(int argc, char** argv) {
-  lasersnap::RetainFreedMemory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
