@@ -349,6 +349,13 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
     return best - kMaxOffset;
   };
 
+  // Whether the columns clearly prefer offset k to the segment's own id: k agrees in 3 columns
+  // at least and in 60 % of them, the own id in a quarter at most.
+  auto prefers = [&](const std::array<int, 2 * kMaxOffset + 1>& agree, int columns, int k) {
+    const int best = agree[k + kMaxOffset];
+    return best >= kMinAgreeing && best >= 0.6 * columns && agree[kMaxOffset] <= 0.25 * columns;
+  };
+
   // Fragments, verified outward from the trusted lines.
   for (bool changed = true; changed;) {
     changed = false;
@@ -360,11 +367,9 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       if (own >= kMinAgreeing && own >= best) {
         trusted[s] = true;
         changed = true;
-      } else if (k != 0 && best >= kMinAgreeing && best >= 0.6 * votes.columns && own <= 0.25 * votes.columns &&
+      } else if (k != 0 && prefers(votes.agree, votes.columns, k) &&
                  votes.columns >= min_moved_coverage * ((length(s) + scale - 1) / scale) &&
-                 (!direct_moves_only || (votes.agree_direct[k + kMaxOffset] >= kMinAgreeing &&
-                                         votes.agree_direct[k + kMaxOffset] >= 0.6 * votes.direct_columns &&
-                                         votes.agree_direct[kMaxOffset] <= 0.25 * votes.direct_columns))) {
+                 (!direct_moves_only || prefers(votes.agree_direct, votes.direct_columns, k))) {
         label[s] += k;
         trusted[s] = true;
         changed = true;
@@ -435,13 +440,13 @@ std::vector<int> BlockRoots(const std::vector<std::vector<Neighbour>>& graph, Jo
   return parent;
 }
 
-// Blocks of segments held together by strong agreeing votes: the votes of weight >=
-// kRigidWeight that the labels satisfy.
+// Blocks of segments held together by agreeing votes: the votes of weight >= min_weight that
+// the labels satisfy. Rigid blocks take kRigidWeight, strong votes only.
 constexpr float kRigidWeight = 3.0f;
-std::vector<int> RigidBlockRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
-                                 const std::vector<int>& label) {
+std::vector<int> AgreeingBlockRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                                    const std::vector<int>& label, float min_weight) {
   return BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return nb.weight >= kRigidWeight && Satisfied(label, component, a, nb);
+    return nb.weight >= min_weight && Satisfied(label, component, a, nb);
   });
 }
 
@@ -459,7 +464,7 @@ void MoveRigidBlocks(const std::vector<std::vector<Neighbour>>& graph, const std
   constexpr int kMaxMoves = 64;
   const int n = static_cast<int>(graph.size());
   for (int move = 0; move < kMaxMoves; ++move) {
-    const std::vector<int> block = RigidBlockRoots(graph, component, label);
+    const std::vector<int> block = AgreeingBlockRoots(graph, component, label, kRigidWeight);
     // Cost change of shifting each block by d: only the votes that leave the block change.
     std::unordered_map<int, std::array<double, 2 * kMaxShift + 1>> delta;
     std::unordered_map<int, int> block_size;
@@ -544,7 +549,7 @@ std::vector<char> WeaklyAttachedBlocks(const std::vector<std::vector<Neighbour>>
                                        double min_attachment, int min_longest) {
   const int n = static_cast<int>(graph.size());
   if (min_attachment <= 0) return std::vector<char>(n, 0);
-  const std::vector<int> block = RigidBlockRoots(graph, component, label);
+  const std::vector<int> block = AgreeingBlockRoots(graph, component, label, kRigidWeight);
   std::vector<int> longest(n, 0);
   for (int a = 0; a < n; ++a) {
     longest[block[a]] = std::max(longest[block[a]], static_cast<int>(segments[a].peaks.size()));
@@ -570,9 +575,7 @@ std::vector<char> WeaklyAttachedRegions(const std::vector<std::vector<Neighbour>
                                         int anchor_segment, double min_attachment, int min_peaks) {
   const int n = static_cast<int>(graph.size());
   if (min_attachment <= 0) return std::vector<char>(n, 0);
-  const std::vector<int> region = BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return nb.weight >= 1.0f && Satisfied(label, component, a, nb);
-  });
+  const std::vector<int> region = AgreeingBlockRoots(graph, component, label, 1.0f);
   std::vector<int> peaks(n, 0);
   for (int a = 0; a < n; ++a) {
     if (label[a] != INT32_MIN) peaks[region[a]] += static_cast<int>(segments[a].peaks.size());
