@@ -2,6 +2,7 @@
 #include <sys/resource.h>
 
 #include <gtest/gtest.h>
+#include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/memory.h"
@@ -25,6 +26,9 @@ TEST(Memory, ARepeatedExtractionTouchesNoFreshPages) {
   GTEST_SKIP() << "AddressSanitizer's allocator ignores mallopt";
 #endif
   RetainFreedMemory();
+  // On one thread: worker threads allocate from arenas of their own, which grow the first time
+  // a worker takes a band of rows, whichever run that is under load.
+  cv::setNumThreads(1);
   cv::Mat laser(480, 640, CV_8UC3, cv::Scalar(12, 12, 12));
   for (int v = 20; v < 470; v += 7) cv::line(laser, {0, v}, {639, v}, cv::Scalar(40, 40, 220), 2);
   cv::GaussianBlur(laser, laser, cv::Size(5, 5), 1.0);
