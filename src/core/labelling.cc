@@ -807,11 +807,23 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
     for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
   }
-  for (int si = 0; si < num_segments; ++si) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+  // Filled from the segments in the order of their first peaks' rows, so that each column comes
+  // nearly sorted and its sort is a pass (in the segments' own order it cost 0.5 ms at 1280 px).
+  // The order of equal rows is the segments' index order, whatever the order of filling.
+  {
+    std::vector<std::pair<float, int>> by_row;
+    by_row.reserve(num_segments);
+    for (int si = 0; si < num_segments; ++si) {
+      if (!segments[si].peaks.empty()) by_row.emplace_back(segments[si].peaks.front().v, si);
+    }
+    std::sort(by_row.begin(), by_row.end());
+    for (const auto& [v, si] : by_row) {
+      for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+    }
   }
   for (auto& c : columns) {
-    InsertionSort(c.begin(), c.end(), [](const Entry& a, const Entry& b) { return a.v < b.v; });
+    InsertionSort(c.begin(), c.end(),
+                  [](const Entry& a, const Entry& b) { return a.v < b.v || (a.v == b.v && a.segment < b.segment); });
   }
 
   // Reference column (the paper): the column crossing the most segments.
@@ -926,8 +938,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   auto steps_for_gap = [&](int u, float v_top, float v_bottom) {
     const float unit = spacing_at(u, 0.5f * (v_top + v_bottom));
     const double r = (v_bottom - v_top) / unit;
-    const int n = static_cast<int>(std::lround(r));
-    if (n < 1 || n > kMaxStep) return 0;
+    if (!(r >= 0.5 && r < kMaxStep + 0.5)) return 0;
+    const int n = static_cast<int>(r + 0.5);  // lround: r is positive (the column is sorted)
     // Allowed residual shrinks in absolute terms as gaps grow: relative error of the unit adds up.
     if (std::abs(r - n) > options.max_spacing_residual) return 0;
     return n;
@@ -1282,25 +1294,33 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
 
   // 4. Lines never cross: drop segments that break the downward order, worst first.
   std::vector<int> violations(num_segments);
+  std::vector<int> crossing_columns, still_crossing;
   auto enforce_order = [&]() {
+    // Dropping segments cannot make an ordered column cross, so after the first pass only the
+    // columns that crossed are scanned again.
+    crossing_columns.resize(width);
+    std::iota(crossing_columns.begin(), crossing_columns.end(), 0);
     for (int pass = 0; pass < 4; ++pass) {
       std::fill(violations.begin(), violations.end(), 0);
-      bool any = false;
-      for (int u = 0; u < width; ++u) {
+      still_crossing.clear();
+      for (const int u : crossing_columns) {
         int prev = -1, prev_label = INT32_MIN;
+        bool crosses = false;
         for (const Entry& e : columns[u]) {
           if (!labelled[e.segment]) continue;
           const int l = label[e.segment];
           if (prev >= 0 && l <= prev_label) {
             ++violations[e.segment];
             ++violations[prev];
-            any = true;
+            crosses = true;
           }
           prev = e.segment;
           prev_label = l;
         }
+        if (crosses) still_crossing.push_back(u);
       }
-      if (!any) return;
+      if (still_crossing.empty()) return;
+      crossing_columns.swap(still_crossing);
       // Drop the segments whose share of crossing columns is largest (at least one).
       double worst = 0.0;
       for (int s = 0; s < num_segments; ++s) {

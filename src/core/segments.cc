@@ -316,6 +316,8 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
     const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
     if (n >= 2 * window) {
+      constexpr float kUnset = std::numeric_limits<float>::quiet_NaN();
+      std::vector<std::pair<float, float>> side_levels;  // (lower, higher) texture level around each peak
       const int* a = above.data() + offset[si];
       const int* b = below.data() + offset[si];
       for (int i = window; i + window <= n; ++i) {
@@ -341,9 +343,15 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         while (c < i + window - 1 && p[c].u < u_start) ++c;
         // The texture's levels before and after peak at (lower, higher), and whether it steps
         // there, on lit surfaces: on a dark patch its noise steps as much.
+        // Memoised per peak: the search below runs again for each i of a switch's window.
         auto sides = [&](int at) {
-          const float before = MeanAlbedo(p, at - 6 * w, at - 3 * w), after = MeanAlbedo(p, at + 2 * w, at + 5 * w);
-          return std::make_pair(std::min(before, after), std::max(before, after));
+          if (side_levels.empty()) side_levels.assign(n, {kUnset, kUnset});
+          auto& levels = side_levels[at];
+          if (std::isnan(levels.first)) {
+            const float before = MeanAlbedo(p, at - 6 * w, at - 3 * w), after = MeanAlbedo(p, at + 2 * w, at + 5 * w);
+            levels = {std::min(before, after), std::max(before, after)};
+          }
+          return levels;
         };
         auto texture_steps = [&](int at) {
           const auto [lo, hi] = sides(at);
