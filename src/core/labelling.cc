@@ -807,19 +807,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
     for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
   }
-  // Filled from the segments in the order of their first peaks' rows, so that each column comes
-  // nearly sorted and its sort is a pass (in the segments' own order it cost 0.5 ms at 1280 px).
-  // The order of equal rows is the segments' index order, whatever the order of filling.
-  {
-    std::vector<std::pair<float, int>> by_row;
-    by_row.reserve(num_segments);
-    for (int si = 0; si < num_segments; ++si) {
-      if (!segments[si].peaks.empty()) by_row.emplace_back(segments[si].peaks.front().v, si);
-    }
-    std::sort(by_row.begin(), by_row.end());
-    for (const auto& [v, si] : by_row) {
-      for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
-    }
+  // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
+  // equal rows stay in the segments' index order, as before.
+  for (const int si : InFirstRowOrder(segments)) {
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
   }
   for (auto& c : columns) {
     InsertionSort(c.begin(), c.end(),

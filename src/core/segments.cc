@@ -292,7 +292,7 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   for (int u = 0; u < width; ++u) column_start[u + 1] += column_start[u];
   std::vector<std::pair<float, int>> by_column(total);  // (row, flat index)
   std::vector<int> fill(column_start.begin(), column_start.end() - 1);
-  for (int si = 0; si < num; ++si) {
+  for (const int si : InFirstRowOrder(segments)) {
     const auto& p = segments[si].peaks;
     for (size_t i = 0; i < p.size(); ++i) {
       const int flat = offset[si] + static_cast<int>(i);
@@ -303,7 +303,8 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   std::vector<int> above(total, -1), below(total, -1);
   for (int u = 0; u < width; ++u) {
     const auto first = by_column.begin() + column_start[u], last = by_column.begin() + column_start[u + 1];
-    InsertionSort(first, last, [](const auto& x, const auto& y) { return x.first < y.first; });
+    // Equal rows in the segments' order, as when filled in that order.
+    InsertionSort(first, last, [](const auto& x, const auto& y) { return x < y; });
     for (auto it = first; it != last; ++it) {
       if (it != first) above[it->second] = segment_of[(it - 1)->second];
       if (it + 1 != last) below[it->second] = segment_of[(it + 1)->second];
@@ -318,6 +319,9 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
     if (n >= 2 * window) {
       constexpr float kUnset = std::numeric_limits<float>::quiet_NaN();
       std::vector<std::pair<float, float>> side_levels;  // (lower, higher) texture level around each peak
+      std::pair<int, int> columns_searched{-1, -1}, peaks_in_columns{0, 0};  // peaks [first, second)
+      std::pair<int, int> searched{-1, -1};  // the peaks of the last steepest-step search
+      int steepest_at = -1;                  // and its answer
       const int* a = above.data() + offset[si];
       const int* b = below.data() + offset[si];
       for (int i = window; i + window <= n; ++i) {
@@ -365,14 +369,29 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
         // the line's own switch and texture step 93 -> 79 at u = 212).
         if (!texture_steps(c)) {
           const int from_u = std::min(u_end, u_start) - 6 * w, to_u = std::max(u_end, u_start) + max_gap;
-          float steepest = 0.f;
-          int at = -1;
-          for (int k = std::max(6 * w, i - window - 20 * w); k < std::min(n - 5 * w, i + window + 20 * w); ++k) {
-            if (p[k].u < from_u || p[k].u > to_u) continue;
-            const auto [lo, hi] = sides(k);
-            const float ratio = hi / std::max(1e-3f, lo);
-            if (ratio > steepest) steepest = ratio, at = k;
+          // The peaks searched: within 20w of the window, at columns from_u .. to_u (the
+          // peaks' columns increase along the segment). The next i usually searches the same
+          // peaks again: their answer is kept.
+          if (from_u != columns_searched.first || to_u != columns_searched.second) {
+            const auto column_less = [](const LinePeak& q, int u) { return q.u < u; };
+            columns_searched = {from_u, to_u};
+            peaks_in_columns = {
+                static_cast<int>(std::lower_bound(p.begin(), p.end(), from_u, column_less) - p.begin()),
+                static_cast<int>(std::lower_bound(p.begin(), p.end(), to_u + 1, column_less) - p.begin())};
           }
+          const int k_first = std::max({6 * w, i - window - 20 * w, peaks_in_columns.first});
+          const int k_end = std::min({n - 5 * w, i + window + 20 * w, peaks_in_columns.second});
+          if (k_first != searched.first || k_end != searched.second) {
+            searched = {k_first, k_end};
+            float steepest = 0.f;
+            steepest_at = -1;
+            for (int k = k_first; k < k_end; ++k) {
+              const auto [lo, hi] = sides(k);
+              const float ratio = hi / std::max(1e-3f, lo);
+              if (ratio > steepest) steepest = ratio, steepest_at = k;
+            }
+          }
+          const int at = steepest_at;
           const int prev = cuts[si].empty() ? 0 : cuts[si].back();
           if (at >= 0 && at - prev >= min_piece && n - at >= min_piece) c = at;
           if (!texture_steps(c)) continue;
@@ -505,10 +524,12 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     claimed.assign(col.size(), -1);  // open index claiming peak
     best_for_open.assign(open.size(), -1);
     // Each open chain claims its nearest peak; a peak claimed twice goes to the nearer chain.
+    // The open chains are sorted by row, as the column's peaks are: the first peak at or below
+    // each chain's row only moves down.
+    auto it = col.begin();
     for (size_t k = 0; k < open.size(); ++k) {
       const float v = open[k].last_v;
-      auto it = std::lower_bound(col.begin(), col.end(), v,
-                                 [](const LinePeak& p, float val) { return p.v < val; });
+      while (it != col.end() && it->v < v) ++it;
       int best = -1;
       float best_d = static_cast<float>(options.max_row_jump_px);
       for (auto jt : {it, it == col.begin() ? col.end() : it - 1}) {
