@@ -300,6 +300,9 @@ void MarkGapsBelowPeaks(LinePeaks& peaks, const cv::Mat& s, const cv::Mat& textu
 }  // namespace
 
 namespace {
+// background: the +-kBackgroundHalfWindow-row minimum of s, or empty: then it is taken on the
+// sampled rows alone (the same values; at 1280 px, where the peaks' background has a wider
+// window, a whole second pass cost 0.4 ms of the cores' time).
 double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, double* noise_out) {
   // Prominences of all vertical maxima form two populations: sensor noise and speckle between
   // the lines (a few grey levels) and the lines themselves. Take the noise scale from the lower
@@ -312,7 +315,7 @@ double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, do
   // bin with it; only the set matters (medians and a histogram), not its order. The
   // background is the minimum over +-4 rows (kBackgroundHalfWindow, fixed: the statistics
   // were tuned with it).
-  CV_Assert(background.size() == s.size() && background.type() == CV_32F);
+  CV_Assert(background.empty() || (background.size() == s.size() && background.type() == CV_32F));
   // Otsu on a histogram of log prominences: the two populations differ by a factor, and in
   // log scale neither swamps the other however many noise maxima the background holds.
   constexpr int kBins = 128;
@@ -337,11 +340,20 @@ double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, do
     for (int b = range.start; b < range.end; ++b) {
       const int v0 = std::max(1, b * s.rows / num_bands), v1 = std::min(s.rows - 1, (b + 1) * s.rows / num_bands);
       Band& out = bands[b];
+      std::vector<float> row_minimum(background.empty() ? s.cols : 0);
       for (int v = v0 + (row_step - v0 % row_step) % row_step; v < v1; v += row_step) {
         const float* up = s.ptr<float>(v - 1);
         const float* mid = s.ptr<float>(v);
         const float* down = s.ptr<float>(v + 1);
-        const float* bg = background.ptr<float>(v);
+        const float* bg = background.empty() ? row_minimum.data() : background.ptr<float>(v);
+        if (background.empty()) {  // VerticalMinimum's, with its replicated border
+          const int r0 = std::max(0, v - kBackgroundHalfWindow), r1 = std::min(s.rows - 1, v + kBackgroundHalfWindow);
+          std::copy(s.ptr<float>(r0), s.ptr<float>(r0) + s.cols, row_minimum.begin());
+          for (int r = r0 + 1; r <= r1; ++r) {
+            const float* row = s.ptr<float>(r);
+            for (int u = 0; u < s.cols; ++u) row_minimum[u] = std::min(row_minimum[u], row[u]);
+          }
+        }
         // Branch-free: about a third of the noise's pixels are maxima, in no order a branch
         // predictor could learn. Every pixel's prominence is written, and kept if it is one.
         const size_t first = out.prominences.size();
@@ -429,7 +441,7 @@ std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_beg
 
 double EstimatePeakThreshold(const cv::Mat& s) {
   CV_Assert(s.type() == CV_32F);
-  return EstimateThresholdAndNoise(s, VerticalMinimum(s, kBackgroundHalfWindow), nullptr);
+  return EstimateThresholdAndNoise(s, cv::Mat(), nullptr);
 }
 
 LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions& options,
@@ -542,7 +554,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   } else {
     // The statistics' background is the +-4-row minimum; the peaks' is usually the same.
     result.threshold_used = EstimateThresholdAndNoise(
-        s, options.background_half_window_px == kBackgroundHalfWindow ? background : VerticalMinimum(s, kBackgroundHalfWindow),
+        s, options.background_half_window_px == kBackgroundHalfWindow ? background : cv::Mat(),
         &noise);
   }
   result.columns.assign(laser_bgr.cols, {});
