@@ -8,6 +8,7 @@
 
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
+#include "vertical_minimum.h"
 
 namespace lasersnap {
 namespace {
@@ -761,3 +762,18 @@ TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
 
 }  // namespace
 }  // namespace lasersnap
+
+// The extraction's own vertical erosion equals OpenCV's, border rows included: random images
+// of 1 to 700 rows (fewer than a window, one band, eight bands) and half-windows 0 to 12.
+TEST(LineExtraction, VerticalMinimumIsTheVerticalErosion) {
+  cv::RNG rng(7);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int rows = 1 + rng.uniform(0, 700), cols = 1 + rng.uniform(0, 300), half_window = rng.uniform(0, 13);
+    cv::Mat s(rows, cols, CV_32F);
+    rng.fill(s, cv::RNG::UNIFORM, 0.0, 255.0);
+    cv::Mat expected;
+    cv::erode(s, expected, cv::Mat::ones(2 * half_window + 1, 1, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+    ASSERT_EQ(cv::norm(expected, lasersnap::VerticalMinimum(s, half_window), cv::NORM_INF), 0.0)
+        << rows << " x " << cols << ", half-window " << half_window;
+  }
+}
