@@ -606,6 +606,19 @@ TEST(Reconstruction, ARegionHangingOnAFewWideGapsIsDropped) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.03);
 }
 
+// Labelling step 8: on the realistic head at noise seed 10, a piece of line 49 on the lower lip
+// lies at the row of line 51 on the face beside the lip. Its votes disagree: one step above
+// line 52 below the lip in 11 columns (lines 50 and 51 hide behind the lip), one step below line
+// 48 in 9. Labelled 51 it was 16 mm off; contested, it is dropped.
+TEST(Reconstruction, AFragmentWhoseVotesDisagreeIsDropped) {
+  ReconstructionOptions off;
+  off.labels.drop_contested_fragments = false;
+  const OffOn m = MeasureOffOn("head", "realistic", 10, off);
+  EXPECT_GT(m.over_off, 0.002);  // measured 0.201 %
+  EXPECT_LE(m.over_on, 0.0015);  // measured 0.129 %
+  EXPECT_GT(m.ids_on, m.ids_off + 0.0005);
+}
+
 // Labelling 2d: under harsh imaging at 640 px the head's lips are an ambiguous patch (2c) and
 // dropped; at noise seed 2 the lower face's ids had come through them only, two to four lines
 // off. With the lips gone nothing links it to the rest: it is dropped too, not guessed.

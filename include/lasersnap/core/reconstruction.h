@@ -248,6 +248,10 @@ struct LabelOptions {
   // column or more: one of 60 peaks or more (per 640 px) whose agreeing votes to the rest weigh
   // less than min_block_attachment is dropped (labelling.cc, WeaklyAttachedRegions).
   bool drop_weakly_attached_regions = true;
+  // Beyond the paper: a fragment (a segment short enough for the depth check) whose labelled
+  // neighbours' votes disagree about its id about as strongly as they agree is dropped
+  // (labelling.cc, ContestedFragments).
+  bool drop_contested_fragments = true;
   // Beyond the paper: a patch of lines held together by long overlaps whose votes across its
   // border agree with its ids by less than this share of their weight is dropped
   // (labelling.cc, AmbiguousBlocks). 0 = off.
