@@ -785,8 +785,6 @@ std::vector<EndCut> DropOffLatticeOnDarkPatches(const std::vector<std::vector<En
   return cuts;
 }
 
-}  // namespace
-
 // 8. Contested fragments (beyond the paper). A fragment's votes to its labelled neighbours
 // normally agree with its id, or the depth check moved it to where they do. Where those that
 // agree and those that disagree weigh about the same, both of 5 columns or more, its id is a
@@ -815,6 +813,8 @@ std::vector<char> ContestedFragments(const std::vector<std::vector<Neighbour>>& 
   }
   return contested;
 }
+
+}  // namespace
 
 Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options) {
   options.Check();
