@@ -14,8 +14,8 @@
 namespace lasersnap {
 
 void HoleFillOptions::Check() const {
-  if (!(max_gap_px > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) || !(max_row_mismatch_px > 0) ||
-      min_end_run_samples < 1) {
+  if (!(max_gap_px > 0) || !(max_gap_px_when_lines_lost > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) ||
+      !(max_row_mismatch_px > 0) || min_end_run_samples < 1) {
     ThrowUsage("hole filling limits must be positive");
   }
 }
@@ -30,7 +30,8 @@ cv::Vec3d Hermite(const cv::Vec3d& p1, const cv::Vec3d& m1, const cv::Vec3d& p2,
 }  // namespace
 
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
-                                const HoleFillOptions& options, const std::vector<cv::Point2f>& unplaced_peaks) {
+                                const HoleFillOptions& options, const std::vector<cv::Point2f>& unplaced_peaks,
+                                const std::vector<cv::Point2f>& occupied_peaks) {
   options.Check();
   std::vector<Sample3D> filled;
   if (!options.enabled || samples.empty()) return filled;
@@ -132,8 +133,9 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       std::nth_element(spacings.begin(), spacings.begin() + spacings.size() / 2, spacings.end());
       half_spacing = 0.5f * spacings[spacings.size() / 2];
     }
-    std::vector<std::vector<float>> unplaced_rows(bucket.size());
+    std::vector<std::vector<float>> unplaced_rows(bucket.size()), occupied_rows(bucket.size());
     for (const cv::Point2f& p : unplaced_peaks) unplaced_rows[bucket_of(p.x)].push_back(p.y);
+    for (const cv::Point2f& p : occupied_peaks) occupied_rows[bucket_of(p.x)].push_back(p.y);
     for (const auto& [first, last] : gaps) {
       bool free = true;
       // A line labelling could not place, running along the bridge within a spacing of it in a
@@ -148,6 +150,19 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
           alongside += std::any_of(rows.begin(), rows.end(), [&](float v) { return std::abs(v - pixels[i].y) < 2 * half_spacing; });
         }
         if (3 * alongside >= last - first) free = false;
+      }
+      // Lines seen there whose ids the labelling left open hold the place: a bridge through them
+      // would lay this line over theirs. On the harsh head at noise seed 4, the cheeks' lines
+      // 22-40 were bridged straight across the nose, whose own lines were dropped: 119 filled
+      // samples 8-30 mm behind it.
+      if (free && !occupied_peaks.empty()) {
+        size_t over = 0;
+        for (size_t i = first; i < last; ++i) {
+          const auto& rows = occupied_rows[bucket_of(pixels[i].x)];
+          over += std::any_of(rows.begin(), rows.end(),
+                              [&](float v) { return std::abs(v - pixels[i].y) < half_spacing; });
+        }
+        if (3 * over >= last - first) free = false;
       }
       for (size_t i = first; i < last && free; ++i) {
         const float u = static_cast<float>(pixels[i].x), v = static_cast<float>(pixels[i].y);

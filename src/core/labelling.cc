@@ -33,11 +33,16 @@
 //     brighter lines around the patch (DropOffLatticeOnDarkPatches).
 //  8. Beyond the paper: a fragment whose neighbours' votes agree and disagree with its id about
 //     equally is dropped (ContestedFragments).
+//  9. Beyond the paper: in a photo that loses lines (a dim laser), ids are kept only where the
+//     labelling without the lost-line count, the laser shadows or the near flanks agrees.
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <future>
 #include <map>
+#include <memory>
 #include <numeric>
+#include <optional>
 #include <queue>
 #include <unordered_map>
 
@@ -76,6 +81,9 @@ void LabelOptions::Check() const {
   if (!(dark_patch_albedo_ratio == 0.0 || dark_patch_albedo_ratio > 1.0)) {
     ThrowUsage("dark patch albedo ratio must be 0 (off) or above 1");
   }
+  if (!(consensus_lost_line_share >= 0.0 && consensus_lost_line_share <= 1.0)) {
+    ThrowUsage("consensus lost-line share must be in [0, 1] (0 = off)");
+  }
 }
 
 namespace {
@@ -103,6 +111,7 @@ struct Entry {
   float albedo = 0.f;         // texture level under the peak, 0 = unknown
   bool rim_below = false;     // a nearer surface's dark rim lies between this peak and the next
   bool flank_below = false;  // the next peak down is on a nearer surface's top flank
+  bool dark_below = false;   // step 1 dropped dark-patch peaks between this one and the next
 };
 
 struct EdgeVotes {
@@ -144,7 +153,7 @@ std::vector<Entry>::const_iterator FirstAtOrBelow(const std::vector<Entry>& col,
 // The ratio stays well above a face's lips (about 3x darker than the skin: at 3 the clean
 // head's lips came out one id off), whose lines their own votes place.
 // A kept peak whose next one down is dropped loses its gap flags: they describe that gap, not
-// the one across the patch.
+// the one across the patch; it is marked dark_below instead.
 const std::vector<Entry>& VotingPeaks(const std::vector<Entry>& column, double ratio, std::vector<Entry>& bright_only) {
   if (ratio <= 0) return column;
   float brightest = 0.f;
@@ -159,6 +168,7 @@ const std::vector<Entry>& VotingPeaks(const std::vector<Entry>& column, double r
     if (k + 1 < column.size() && dark(column[k + 1])) {
       Entry& e = bright_only.back();
       e.shadow_below = e.rim_below = e.flank_below = false;
+      e.dark_below = true;
     }
   }
   return bright_only;
@@ -990,10 +1000,16 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     return edges.emplace_back();
   };
   std::vector<Entry> bright_only;
+  long single_step_gaps = 0, lost_line_gaps = 0;
   for (int u = 0; u < width; ++u) {
     const std::vector<Entry>& c = VotingPeaks(columns[u], options.dark_vote_albedo_ratio, bright_only);
     for (size_t k = 0; k + 1 < c.size(); ++k) {
       int n = steps_for_gap(u, c[k].v, c[k + 1].v);
+      // Step 9's measure: lit gaps of one spacing against those of several (lines lost).
+      if (n >= 1 && !c[k].rim_below && !c[k].shadow_below) {
+        if (n == 1) ++single_step_gaps;
+        else if (!c[k].dark_below) ++lost_line_gaps;
+      }
       // Squeezed spacing (a surface seen at a grazing angle, like the rim of a ball) falls
       // outside the cell estimate; there the gap is judged against its two neighbours in the
       // column: equal to both is one step, twice both is two.
@@ -1013,6 +1029,7 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
           n = (m >= 1 && m <= kMaxStep && std::abs(r - m) <= options.max_spacing_residual) ? m : 0;
         }
       }
+      if (!options.count_lost_lines_on_lit_surfaces && n >= 2 && !c[k].dark_below) n = 0;
       float weight = n > 0 ? 1.0f / n : 0.f;
       // Two peaks on either side of a texture edge are likely on two surfaces, one hiding the
       // other (the underside of a nose, dark in the texture, above the lit lip): the gap
@@ -1067,6 +1084,57 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       edge(a, b).votes[signed_n + kMaxStep] += weight;
     }
   }
+  // 9. Consensus (beyond the paper), started here, while the segments are as they came in. Under a
+  // dim laser, lines fade below detection in patches, and the rules that reason about lines
+  // lost or hidden in a gap guess: the count of a gap of several spacings (under the harsh
+  // head's lower lip, 12-19 px between lines 49 and 53-54 counted 2-3 steps: the lines there
+  // are 3.5-4.5 px apart and every other one is lost), a laser shadow (a run of missed lines on
+  // lit skin looks like one: the harsh head at noise seed 1 hung its whole lower face on a
+  // false shadow's step of one over a gap of exactly three spacings) and a near flank. Each
+  // such guess moves a whole region, and which region goes wrong depends on small changes
+  // (each rule off on its own helped some seeds and harmed others by 5-10 points). Where the
+  // three runs without one of them and this one agree, the id does not hang on a guess; where
+  // they disagree, it is dropped. Lit gaps of several spacings: 0.1-8.2 % of the lit gaps on
+  // the realistic photos (640 px, seeds 1-3, all scenes), 19-28 % on the harsh curved ones,
+  // 10-12 % on the harsh planes, at most 7 % at 1280 and 1600 px: only the harsh curved scenes
+  // at 640 px run the consensus, and every other photo keeps its result (checked row by row:
+  // all scenes and presets at 640 and 1280 px, seeds 1-6; the realistic head, ball and pot at
+  // 640 px, seeds 1-30; head and ball at 1600 px). On the realistic head it would drop 8 % of
+  // the samples, the wrong ones no more than the right ones. With hole filling's share (see
+  // Reconstruct), harsh imaging at 640 px, mesh vertices > 4 mm: the head over seeds 1-30
+  // 12.9 -> 0.51 % mean, worst 19.7 -> 6.3 % (seed 3: all four runs agree on wrong ids under
+  // the nose), 27 seeds within 1 %; the pot 0.140 -> 0.079 % (seed 20 1.4 -> 1.6 %: the same
+  // wrong patch in a smaller mesh); the ball (seeds 1-6) 0.011 -> 0.007 %. The price is area:
+  // coverage 64.9 -> 51.4 % (head), 51.7 -> 46.8 % (pot), 63.2 -> 60.6 % (ball).
+  const long lit_gaps = single_step_gaps + lost_line_gaps;
+  result.lost_line_share = lit_gaps > 0 ? static_cast<double>(lost_line_gaps) / lit_gaps : 0.0;
+  std::vector<std::vector<int>> consensus_ids;
+  result.loses_lines =
+      options.consensus_lost_line_share > 0 && result.lost_line_share >= options.consensus_lost_line_share;
+  // The three runs go beside this one, on their own copies of the segments: two on other
+  // threads, one here first (harsh head at 640 px: labelling 9.2 ms one after another).
+  std::vector<std::future<std::optional<std::vector<int>>>> consensus_runs;
+  if (result.loses_lines) {
+    auto run_without = [&rig, &options, original = std::make_shared<const std::vector<Segment>>(segments)](int run) {
+      LabelOptions without = options;
+      without.consensus_lost_line_share = 0;
+      if (run == 0) without.count_lost_lines_on_lit_surfaces = false;
+      if (run == 1) without.use_laser_shadows = false;
+      if (run == 2) without.use_near_flanks = false;
+      std::vector<Segment> copy = *original;
+      try {
+        return std::optional<std::vector<int>>(LabelSegments(copy, rig, without).segment_line_id);
+      } catch (const Error& e) {
+        // A run that finds no top-most line (the pot's body without its lost-line counts)
+        // says nothing about the ids of the others.
+        if (e.code() != ExitCode::kNothingToReconstruct) throw;
+        return std::optional<std::vector<int>>();
+      }
+    };
+    for (const int run : {1, 2}) consensus_runs.push_back(std::async(std::launch::async, run_without, run));
+    if (auto ids = run_without(0)) consensus_ids.push_back(std::move(*ids));
+  }
+
   // Lines never cross: where a solid third segment lies between two in a run of columns, the
   // lower one is two ids below the upper one at least, and what votes for less cannot hold,
   // though it is counted elsewhere along them. The realistic head's upper lip, noise seed 9:
@@ -1481,9 +1549,42 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       if (contested[s]) labelled[s] = 0;
     }
   }
+  for (auto& run : consensus_runs) {
+    if (auto ids = run.get()) consensus_ids.push_back(std::move(*ids));
+  }
+  std::vector<int> line_id(num_segments);
   for (int s = 0; s < num_segments; ++s) {
     int id = labelled[s] ? label[s] - top : -1;
-    if (id < 0 || id >= result.num_lines_in_rig) id = -1;
+    line_id[s] = id < 0 || id >= result.num_lines_in_rig ? -1 : id;
+  }
+  // 9. Consensus, finished: a segment keeps its id only where every run gives it the same. A
+  // run that agrees on less than half of the labelled peaks has lost the skeleton itself (on the
+  // harsh pot at noise seed 4 the run without lost-line counts put every line 20 ids off, its
+  // body taken for the top): like a run that finds no top line, it says nothing about single
+  // ids. The runs that count agreed on 82-100 % (harsh head, pot and ball, seeds 1-6).
+  auto agreeing_peaks = [&](const std::vector<int>& ids) {
+    size_t agree = 0, all = 0;
+    for (int s = 0; s < num_segments; ++s) {
+      if (line_id[s] < 0) continue;
+      all += segments[s].peaks.size();
+      if (s < static_cast<int>(ids.size()) && ids[s] == line_id[s]) agree += segments[s].peaks.size();
+    }
+    return 2 * agree >= all;
+  };
+  std::vector<char> counts(consensus_ids.size());
+  for (size_t run = 0; run < consensus_ids.size(); ++run) counts[run] = agreeing_peaks(consensus_ids[run]);
+  for (size_t run = 0; run < consensus_ids.size(); ++run) {
+    if (!counts[run]) continue;
+    const std::vector<int>& ids = consensus_ids[run];
+    for (int s = 0; s < num_segments; ++s) {
+      if (line_id[s] >= 0 && (s >= static_cast<int>(ids.size()) || ids[s] != line_id[s])) {
+        line_id[s] = -1;
+        result.consensus_dropped_segments.push_back(s);
+      }
+    }
+  }
+  for (int s = 0; s < num_segments; ++s) {
+    const int id = line_id[s];
     segments[s].line_id = id;
     result.segment_line_id[s] = id;
     if (id >= 0) ++result.num_labelled_segments;

@@ -267,16 +267,35 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     // tilted plane and sphere lost 0.5-1 % of coverage; the dropped lips are 42-107 peaks).
     const size_t min_line = static_cast<size_t>(5 * options.labels.min_island_length_px);
     std::vector<char> in_patch(result.segments.size(), 0);
-    for (const int s : result.labelling.ambiguous_patch_segments) {
-      if (s < static_cast<int>(in_patch.size())) in_patch[s] = 1;
+    for (const std::vector<int>* dropped :
+         {&result.labelling.ambiguous_patch_segments, &result.labelling.consensus_dropped_segments}) {
+      for (const int s : *dropped) {
+        if (s < static_cast<int>(in_patch.size())) in_patch[s] = 1;
+      }
     }
-    // The lines of a dropped patch are lines, however short (the lower lip's bottom one).
+    // The lines of a dropped patch are lines, however short (the lower lip's bottom one), and
+    // so are those the labelling's consensus dropped (their ids disagreed, not their reality).
     for (size_t i = 0; i < result.segments.size(); ++i) {
       const Segment& s = result.segments[i];
       if (s.line_id >= 0 || (s.peaks.size() < min_line && !in_patch[i])) continue;
       for (const LinePeak& p : s.peaks) unplaced.emplace_back(static_cast<float>(p.u), p.v);
     }
-    result.filled = FillHoles(result.cleanup.kept, rig, options.holes, unplaced);
+    // A photo that loses lines (Labelling::loses_lines): a gap is as likely lines lost as a
+    // hole, and the lines dropped around it (islands' length or more) may be what lies in it.
+    // Harsh head, noise seeds 1-10, with the labelling's consensus: > 4 mm 0.28-6.9 % (mean
+    // 2.0 %) with the usual filling (bridges across the nose, whose lines were dropped, at
+    // seeds 4, 8, 9 and 10), 0.03-6.3 % (mean 0.9 %) with bridges of at most 30 px that keep
+    // off the dropped lines.
+    std::vector<cv::Point2f> occupied;
+    HoleFillOptions holes = options.holes;
+    if (result.labelling.loses_lines) {
+      holes.max_gap_px = std::min(holes.max_gap_px, holes.max_gap_px_when_lines_lost);
+      for (const Segment& s : result.segments) {
+        if (s.line_id >= 0 || s.peaks.size() < static_cast<size_t>(options.labels.min_island_length_px)) continue;
+        for (const LinePeak& p : s.peaks) occupied.emplace_back(static_cast<float>(p.u), p.v);
+      }
+    }
+    result.filled = FillHoles(result.cleanup.kept, rig, holes, unplaced, occupied);
   });
   ReportProgress(progress, 0.85, "mesh");
   timer.Run("mesh", [&] {

@@ -155,5 +155,29 @@ TEST(HoleFill, LeavesAGapOpenWhereAnUnplacedLineRunsAlongIt) {
   EXPECT_EQ(count_line_5(short_piece), 20);
 }
 
+TEST(HoleFill, LeavesAGapOpenOverLinesSeenButNotPlaced) {
+  // In a photo that loses lines, the lines labelling dropped there are seen lines: a bridge
+  // within half a spacing (4 px) of them in a third of its columns or more runs over them, not
+  // over a hole, whatever their course (here lines crossing the gap's place steeply, as a
+  // nose's do between the cheeks). Farther off, or over fewer columns, the bridge stays.
+  const Rig rig = MakePrototypeRig();
+  const std::vector<Sample3D> samples = ThreeLinesWithAGap(rig);
+  auto count_line_5 = [&](const std::vector<cv::Point2f>& occupied) {
+    return CountOfLine(FillHoles(samples, rig, HoleFillOptions{}, {}, occupied), 5);
+  };
+  EXPECT_EQ(count_line_5({}), 20);
+  std::vector<cv::Point2f> crossing, beside, few;
+  for (int u = 200; u < 240; ++u) {
+    // Two steep lines: rows 150 +- 10 over the gap, each within 4 px of row 150 for 8 columns.
+    crossing.emplace_back(static_cast<float>(u), 140.f + 0.5f * (u - 200));
+    crossing.emplace_back(static_cast<float>(u), 160.f - 0.5f * (u - 200) + 10.f);
+    beside.emplace_back(static_cast<float>(u), 154.5f);
+    if (u < 210) few.emplace_back(static_cast<float>(u), 150.f);
+  }
+  EXPECT_EQ(count_line_5(crossing), 0);
+  EXPECT_EQ(count_line_5(beside), 20);
+  EXPECT_EQ(count_line_5(few), 20);
+}
+
 }  // namespace
 }  // namespace lasersnap

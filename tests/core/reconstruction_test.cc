@@ -80,7 +80,8 @@ sim::RasterShot RenderShot(const sim::Scene& scene, const std::string& preset, u
 
 Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
                 std::vector<double> distortion = {}, bool surface_check = true,
-                double dark_patch_albedo_ratio = LabelOptions{}.dark_patch_albedo_ratio) {
+                double dark_patch_albedo_ratio = LabelOptions{}.dark_patch_albedo_ratio,
+                double consensus_lost_line_share = LabelOptions{}.consensus_lost_line_share) {
   const auto scene = sim::MakeScene(scene_name);
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 3;
@@ -90,6 +91,7 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
   options.holes.enabled = fill_holes;
   options.labels.check_surface_continuity = surface_check;
   options.labels.dark_patch_albedo_ratio = dark_patch_albedo_ratio;
+  options.labels.consensus_lost_line_share = consensus_lost_line_share;
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   Metrics m;
@@ -112,7 +114,8 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 // Issue 3's targets, and where a scene does not meet them yet, a guard at the measured level
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
 // issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), and under
-// harsh imaging the chin, lips and nose sit lines off; on sphere and pot, coverage stops short
+// harsh imaging the consensus (labelling step 9) drops the chin, lips and nose at most seeds
+// (at seed 3 all its runs agree on wrong ids there); on sphere and pot, coverage stops short
 // of the grazing rims, where the lines squeeze closer than the 3-pixel Gaussian resolves (line
 // tracking follows them into the unsmoothed channel down to 4 px apart; 6 % of the ball's area
 // has them closer still; see CoverageAt640IsBoundByLinesTooCloseToResolve). Under realistic
@@ -143,9 +146,11 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.001, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.94, 0.99, 0.002, true}},
-      {"sphere/harsh", {1.0, 0.01, 0.62, 0.98, 0.006, true}},
-      {"head/harsh", {1.0, 0.13, 0.62, 0.88, 0.11, false}},
-      {"pot/harsh", {1.0, 0.01, 0.51, 0.995, 0.001, true}},
+      // (Step 9's consensus drops what the lost-line rules disagree on: the head's lower face,
+      // part of the pot's lower body and of the ball's rim.)
+      {"sphere/harsh", {1.0, 0.01, 0.61, 0.98, 0.006, true}},
+      {"head/harsh", {1.0, 0.01, 0.50, 0.995, 0.008, true}},
+      {"pot/harsh", {1.0, 0.01, 0.45, 0.995, 0.001, true}},
   };
   return bounds;
 }
@@ -195,10 +200,12 @@ TEST(Reconstruction, LensDistortionIsUndone) {
 
 // Labelling step 6: fragments at the grazing lower rim of the ball sit between lines squeezed
 // below detection and get ids one to nine lines off from the image rules alone; the depth
-// check against the neighbouring lines drops or moves them.
+// check against the neighbouring lines drops or moves them. (Measured without step 9's
+// consensus, which under harsh imaging drops them too.)
 TEST(Reconstruction, SurfaceContinuityCheckRemovesWrongFragments) {
-  const Metrics without = Measure("sphere", "harsh", true, {}, false);
-  const Metrics with = Measure("sphere", "harsh", true, {}, true);
+  const double dark = LabelOptions{}.dark_patch_albedo_ratio;
+  const Metrics without = Measure("sphere", "harsh", true, {}, false, dark, 0.0);
+  const Metrics with = Measure("sphere", "harsh", true, {}, true, dark, 0.0);
   EXPECT_GT(without.over_4mm, 0.01);
   EXPECT_LT(with.over_4mm, 0.5 * without.over_4mm);
   EXPECT_GT(with.ids_right, without.ids_right);
@@ -302,6 +309,7 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
   auto ids_with = [&](const std::string& preset, unsigned seed, bool cuts, bool rims) {
     const sim::RasterShot shot = RenderShot(*head, preset, seed);
     ReconstructionOptions o;
+    o.labels.consensus_lost_line_share = 0.0;  // the rule alone (step 9 would drop the lips too)
     if (!cuts) {
       o.segments.min_valley_ratio = 0;
       o.segments.max_kink_valley_ratio = 0;
@@ -331,10 +339,12 @@ TEST(Reconstruction, RimsOfNearerSurfacesPutTheNoseAndLipsOnTheirIds) {
 TEST(Reconstruction, TheLipsAreDroppedWhereTheirOffsetIsAmbiguous) {
   const auto head = sim::MakeScene("head");
   const sim::RasterShot shot = RenderShot(*head, "harsh", 2);
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.labels.consensus_lost_line_share = 0.0;  // the rule alone (step 9 would drop the lips too)
+  ReconstructionOptions off = on;
   off.labels.min_patch_border_agreement = 0;
   const ReconstructionResult kept = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, off);
-  const ReconstructionResult dropped = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const ReconstructionResult dropped = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, on);
   const double over_kept = sim::EvaluatePointsAgainstScene(kept.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
   const double over_dropped = sim::EvaluatePointsAgainstScene(dropped.mesh.vertices_mm, *head, 4.0).fraction_over_threshold;
   std::printf("> 4 mm %.3f %% with the lips, %.3f %% without\n", 100 * over_kept, 100 * over_dropped);
@@ -392,8 +402,8 @@ TEST(Reconstruction, LinesBendingAtACheeksRimAreCut) {
   EXPECT_GE(ids_on, 0.995);
 }
 
-// One photo pair reconstructed with a rule off (`off`) and with the defaults: the share of
-// vertices more than 4 mm off and the id accuracy of each, printed.
+// One photo pair reconstructed with a rule off (`off`) and on (`on`, the defaults unless given):
+// the share of vertices more than 4 mm off and the id accuracy of each, printed.
 struct OffOn {
   double over_off, ids_off, over_on, ids_on;
 };
@@ -407,12 +417,12 @@ std::pair<double, double> OverAndIds(const sim::RasterShot& shot, const sim::Sce
 }
 
 OffOn MeasureOffOn(const std::string& scene_name, const std::string& preset, unsigned seed,
-                   const ReconstructionOptions& off) {
+                   const ReconstructionOptions& off, const ReconstructionOptions& on = ReconstructionOptions{}) {
   const auto scene = sim::MakeScene(scene_name);
   const sim::RasterShot shot = RenderShot(*scene, preset, seed);
   auto measure = [&](const ReconstructionOptions& o) { return OverAndIds(shot, *scene, o); };
   const auto [over_off, ids_off] = measure(off);
-  const auto [over_on, ids_on] = measure(ReconstructionOptions{});
+  const auto [over_on, ids_on] = measure(on);
   std::printf("%s %s seed %u: > 4 mm %.3f -> %.3f %%, ids %.3f -> %.3f %%\n", scene_name.c_str(), preset.c_str(), seed,
               100 * over_off, 100 * over_on, 100 * ids_off, 100 * ids_on);
   return {over_off, ids_off, over_on, ids_on};
@@ -599,9 +609,11 @@ TEST(Reconstruction, ThePotsBodyBelowItsDarkBandKeepsItsIds) {
 // seed 4 it came out two ids off (224 wrong samples). Dropped, not guessed: > 4 mm 15.8 ->
 // 12.6 %, ids 84.6 -> 89.7 %.
 TEST(Reconstruction, ARegionHangingOnAFewWideGapsIsDropped) {
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.labels.consensus_lost_line_share = 0.0;  // the rule alone, without step 9's consensus
+  ReconstructionOptions off = on;
   off.labels.drop_weakly_attached_regions = false;
-  const OffOn m = MeasureOffOn("head", "harsh", 4, off);
+  const OffOn m = MeasureOffOn("head", "harsh", 4, off, on);
   EXPECT_GT(m.over_off, m.over_on + 0.02);
   EXPECT_GT(m.ids_on, m.ids_off + 0.03);
 }
@@ -619,19 +631,44 @@ TEST(Reconstruction, AFragmentWhoseVotesDisagreeIsDropped) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.0005);
 }
 
+// Labelling step 9: under harsh imaging (a dim laser) the head at 640 px loses a fifth of its
+// lines' gaps (19-20 %; realistic photos 0.1-8 %), and the rules that reason about lost lines
+// guess: at noise seed 1 the whole lower face hung on a false laser shadow, two to four ids
+// off. The labelling runs again without each of them and keeps what all runs agree on; hole
+// filling then bridges at most 30 px and keeps off the dropped lines.
+TEST(Reconstruction, APhotoThatLosesLinesKeepsOnlyTheIdsAllRulesAgreeOn) {
+  ReconstructionOptions off;
+  off.labels.consensus_lost_line_share = 0.0;
+  const OffOn m = MeasureOffOn("head", "harsh", 1, off);
+  EXPECT_GT(m.over_off, 0.05);   // measured 11.6 %
+  EXPECT_LE(m.over_on, 0.002);   // measured 0.03 %
+  EXPECT_GT(m.ids_on, 0.998);    // measured 99.97 % (88.8 % off)
+  const auto scene = sim::MakeScene("head");
+  for (const auto& [preset, loses] : {std::pair{"harsh", true}, std::pair{"realistic", false}}) {
+    const sim::RasterShot shot = RenderShot(*scene, preset, 1);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    std::printf("head %s: lost-line share %.3f, consensus dropped %zu segments\n", preset, r.labelling.lost_line_share,
+                r.labelling.consensus_dropped_segments.size());
+    EXPECT_EQ(r.labelling.loses_lines, loses) << preset;
+    EXPECT_EQ(r.labelling.consensus_dropped_segments.empty(), !loses) << preset;
+  }
+}
+
 // Labelling 2d: under harsh imaging at 640 px the head's lips are an ambiguous patch (2c) and
 // dropped; at noise seed 2 the lower face's ids had come through them only, two to four lines
 // off. With the lips gone nothing links it to the rest: it is dropped too, not guessed.
 TEST(Reconstruction, WhatOnlyADroppedPatchLinkedIsDroppedWithIt) {
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.labels.consensus_lost_line_share = 0.0;  // the rule alone, without step 9's consensus
+  ReconstructionOptions off = on;
   off.labels.drop_unreached_segments = false;
-  const OffOn m = MeasureOffOn("head", "harsh", 2, off);
+  const OffOn m = MeasureOffOn("head", "harsh", 2, off, on);
   EXPECT_GT(m.over_off, 0.05);   // measured 7.4 %
   EXPECT_LE(m.over_on, 0.005);   // measured 0.05 %
   EXPECT_GT(m.ids_on, 0.995);    // measured 99.94 % (92.56 % off)
   // No realistic photo of the tuning seeds loses a right region to the rule: the realistic
   // head's nose is linked through its top line, which the order check drops later.
-  const OffOn realistic = MeasureOffOn("head", "realistic", 5, off);
+  const OffOn realistic = MeasureOffOn("head", "realistic", 5, off, on);
   EXPECT_EQ(realistic.over_on, realistic.over_off);
 }
 

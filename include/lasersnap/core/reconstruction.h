@@ -234,6 +234,19 @@ struct LabelOptions {
   // are two ids apart at least (lines never cross), so their votes for a smaller step, a laser
   // shadow's or a flank's step of one among them, are dropped (labelling.cc, step 1).
   bool use_lines_between = true;
+  // The paper's count: a gap of two or more line spacings between neighbouring peaks votes
+  // that many steps (lines lost in between). Off, such gaps vote only across a dark patch
+  // (peaks of dark_vote_albedo_ratio inside them); on lit surfaces they cast no vote. The
+  // consensus runs below turn it off.
+  bool count_lost_lines_on_lit_surfaces = true;
+  // Beyond the paper: consensus when the photo loses lines. When at least this share of the
+  // gaps between neighbouring peaks on lit surfaces (no rim, no laser shadow) spans two line
+  // spacings or more (a dim laser: lines fade below detection in patches), three rules that
+  // reason about lost or hidden lines are no longer trusted to agree: the labelling runs again
+  // with each of them off (count_lost_lines_on_lit_surfaces, use_laser_shadows,
+  // use_near_flanks), and a segment whose id differs in any run is dropped (labelling.cc,
+  // step 9). 0 = never.
+  double consensus_lost_line_share = 0.15;
   // Beyond the paper: vertically adjacent peaks whose texture levels differ by more than this
   // factor cast no vote (they lie on either side of a silhouette). 0 = off.
   double max_vote_albedo_ratio = 1.6;
@@ -287,6 +300,12 @@ struct Labelling {
   // Segments dropped with a patch of lines whose offset was ambiguous (LabelOptions::
   // min_patch_border_agreement): real lines of a surface, whose place hole filling must not take.
   std::vector<int> ambiguous_patch_segments;
+  // Share of the gaps between neighbouring peaks on lit surfaces that span two line spacings or
+  // more (LabelOptions::consensus_lost_line_share), and the segments the consensus dropped:
+  // like a patch's, real lines whose place hole filling must not take.
+  double lost_line_share = 0.0;
+  bool loses_lines = false;  // lost_line_share reached the consensus share: the consensus ran
+  std::vector<int> consensus_dropped_segments;
 };
 
 // The skeleton algorithm of 4.2 plus global consistency (lines never cross, order along each
@@ -362,6 +381,9 @@ CleanupResult RemoveOutliers(const std::vector<Sample3D>& samples, const Cleanup
 struct HoleFillOptions {
   bool enabled = true;
   double max_gap_px = 60.0;     // longest gap along a line that is bridged
+  // ... in a photo that loses lines (Labelling::loses_lines), where a gap is as likely lines
+  // lost as a hole (Reconstruct takes the smaller of the two).
+  double max_gap_px_when_lines_lost = 30.0;
   double max_gap_mm = 40.0;
   double max_depth_step_ratio = 0.06;  // gap ends whose depths differ more are not bridged
   // Gap ends whose image rows disagree with the line's course on either side (extrapolated
@@ -382,9 +404,13 @@ struct HoleFillOptions {
 // Interpolates gaps of each line in 3D (4.3.1). Returns only the new samples. unplaced_peaks:
 // pixels (u, v) of the peaks whose segments labelling dropped, if known: a gap along which such
 // a line runs within a spacing of the bridge is not a hole but that line, unplaced.
+// occupied_peaks: peaks of real lines whose ids are unknown (in a photo that loses lines, the
+// segments labelling dropped): a bridge that passes within half a spacing of them in a third of
+// its columns or more runs over seen lines, not a hole.
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
                                 const HoleFillOptions& options,
-                                const std::vector<cv::Point2f>& unplaced_peaks = {});
+                                const std::vector<cv::Point2f>& unplaced_peaks = {},
+                                const std::vector<cv::Point2f>& occupied_peaks = {});
 
 // ---------------------------------------------------------------- mesh
 struct MeshOptions {
