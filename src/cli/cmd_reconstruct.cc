@@ -41,7 +41,9 @@ int RunReconstruct(int argc, char** argv) {
       .Option("sample-step", "PX", "keep every n-th column of each line; auto = 2 px per 640 px of "
               "photo width", false, "auto")
       .Option("laser-channel", "NAME", "red, green or blue", false, "red")
-      .Option("max-gap", "PX", "longest gap along a line that hole filling bridges", false, "60")
+      .Option("max-gap", "PX",
+              "longest gap along a line that hole filling bridges (at most 30 in a photo that loses lines)", false,
+              "60")
       .Option("depth-range", "MIN,MAX", "working volume in mm for the top-most line check; "
               "default: where the whole raster fits in the image")
       .Flag("allow-rescale", "resize photos whose size differs from the rig's (not recommended)");
