@@ -14,8 +14,8 @@ namespace lasersnap {
 
 void MeshOptions::Check() const {
   if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0) || !(max_edge_neighbour_lines_mm > 0) ||
-      !(max_depth_jump_ratio_neighbour_lines > 0)) {
-    ThrowUsage("mesh limits must be positive");
+      !(max_depth_jump_ratio_neighbour_lines > 0) || !(max_image_edge_px >= 0)) {
+    ThrowUsage("mesh limits must be positive (the image edge limit may be 0: off)");
   }
 }
 
@@ -69,6 +69,13 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
     const double z_mean = (a[2] + b[2] + c[2]) / 3.0;
     for (int k = 0; k < 3 && ok; ++k) {
       if (e[k].dot(e[k]) > max_edge * max_edge || std::abs(e[k][2]) > max_jump * z_mean) ok = false;
+    }
+    if (options.max_image_edge_px > 0) {
+      const float max_edge_sq = static_cast<float>(options.max_image_edge_px * options.max_image_edge_px);
+      for (int k = 0; k < 3 && ok; ++k) {
+        const cv::Vec2f d = samples[t[k]].pixel - samples[t[(k + 1) % 3]].pixel;
+        if (d.dot(d) > max_edge_sq) ok = false;
+      }
     }
     // All three on one line: a sliver along the line, not surface.
     if (samples[t[0]].line_id == samples[t[1]].line_id && samples[t[1]].line_id == samples[t[2]].line_id) ok = false;

@@ -306,7 +306,15 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     }
     std::vector<Sample3D> all = result.samples;  // removed ones stay unreferenced
     all.insert(all.end(), result.filled.begin(), result.filled.end());
-    result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, options.mesh);
+    // On the harsh head at noise seed 1 the faces more than 4 mm off the true surface covered
+    // 0.70 % of its area with the slivers across the dropped nose and chin, 0.27 % without
+    // (coverage 50.3 -> 49.9 %). On realistic photos the same limit took 0.01-0.10 points of
+    // the ball's coverage at 6 of 30 seeds, all of it right surface: it stays off there.
+    MeshOptions mesh = options.mesh;
+    if (result.labelling.loses_lines && mesh.max_image_edge_px == 0) {
+      mesh.max_image_edge_px = options.holes.max_gap_px;
+    }
+    result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, mesh);
   });
   ReportProgress(progress, 1.0, "done");
 }
@@ -340,6 +348,8 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.tracking.min_clearance_px *= k;
   o.tracking.lookahead_px = scale_int(o.tracking.lookahead_px);
   o.holes.max_gap_px *= k;
+  o.holes.max_gap_px_when_lines_lost *= k;
+  o.mesh.max_image_edge_px *= k;
   o.cleanup.occlusion_search_px *= k;
   o.cleanup.edge_trim_px *= k;
   o.holes.max_row_mismatch_px *= k;

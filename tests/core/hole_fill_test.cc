@@ -179,5 +179,37 @@ TEST(HoleFill, LeavesAGapOpenOverLinesSeenButNotPlaced) {
   EXPECT_EQ(count_line_5(few), 20);
 }
 
+TEST(HoleFill, TheMeshDoesNotSpanAGapFillingWouldNotBridge) {
+  // Lines 4-6, 8 px apart, with a gap at the same place: 40 px (200-238) may be spanned by
+  // faces; 66 px (198-264, 28 mm at 450 mm: within the faces' 3D limit of 30 mm) is longer than
+  // a 60 px limit (Reconstruct's in a photo that loses lines: hole filling's max_gap_px), and
+  // no face lies across it unless the limit is off (the default).
+  const Rig rig = MakePrototypeRig();
+  auto faces_in_gap = [&](int gap_end, double max_image_edge_px) {
+    std::vector<Sample3D> samples;
+    for (int id = 4; id <= 6; ++id) {
+      AddLine(samples, rig, 100, 200, 150.0 + 8 * (id - 5), id);
+      AddLine(samples, rig, gap_end, gap_end + 100, 150.0 + 8 * (id - 5), id);
+    }
+    MeshOptions options;
+    options.max_image_edge_px = max_image_edge_px;
+    const Mesh mesh = BuildMesh(samples, rig, cv::Mat(), options);
+    const std::vector<cv::Point3d> vertices(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
+    const std::vector<cv::Point2d> px = ProjectToPixels(vertices, rig.camera);
+    int inside = 0;
+    for (const cv::Vec3i& f : mesh.faces) {
+      const double u = (px[f[0]].x + px[f[1]].x + px[f[2]].x) / 3.0;
+      inside += u > 205 && u < gap_end - 5;
+    }
+    return inside;
+  };
+  EXPECT_EQ(faces_in_gap(264, 60.0), 0);
+  EXPECT_GT(faces_in_gap(264, MeshOptions{}.max_image_edge_px), 0);
+  EXPECT_GT(faces_in_gap(240, 60.0), 0);
+  MeshOptions bad;
+  bad.max_image_edge_px = -1;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
 }  // namespace
 }  // namespace lasersnap

@@ -421,6 +421,11 @@ struct MeshOptions {
   // in depth, while an occlusion edge shifts lines by two or more spacings and stays excluded.
   double max_edge_neighbour_lines_mm = 30.0;
   double max_depth_jump_ratio_neighbour_lines = 0.1;
+  // No face has an image edge longer than this (pixels at 640 px, scaled with the photo; 0 =
+  // off). In a photo that loses lines (Labelling::loses_lines) Reconstruct sets it to the
+  // longest gap hole filling bridges (HoleFillOptions::max_gap_px): a longer face lies across a
+  // hole left open (slivers across the dropped nose and chin under a dim laser).
+  double max_image_edge_px = 0.0;
   void Check() const;
 };
 
