@@ -114,6 +114,13 @@ int RunReconstruct(int argc, char** argv) {
               result.num_lines_found, result.labelling.num_lines_in_rig, result.samples.size(),
               result.cleanup.removed.size(), result.filled.size(), result.mesh.NumVertices(),
               result.mesh.NumFaces(), total_ms);
+  if (result.labelling.loses_lines) {
+    // Labelling step 9 dropped what it could not label with confidence: say why the mesh has holes.
+    std::printf("the photo loses lines (%.0f %% of the gaps between lines span lost ones: a dim laser?); "
+                "%zu segments whose line ids were uncertain were dropped; a brighter laser or a "
+                "higher-resolution photo keeps more\n",
+                100.0 * result.labelling.lost_line_share, result.labelling.consensus_dropped_segments.size());
+  }
   std::printf("wrote %s\n", output.c_str());
   return 0;
 }

@@ -421,6 +421,9 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out << "  \"segments\": " << r.segments.size() << ",\n";
   out << "  \"segments_labelled\": " << r.labelling.num_labelled_segments << ",\n";
   out << "  \"segments_dropped\": " << r.labelling.num_dropped_segments << ",\n";
+  // Labelling step 9: the share of lit gaps spanning lost lines, and what its consensus dropped.
+  out << "  \"lost_line_share\": " << r.labelling.lost_line_share << ",\n";
+  out << "  \"segments_dropped_by_consensus\": " << r.labelling.consensus_dropped_segments.size() << ",\n";
   out << "  \"reference_column\": " << r.labelling.reference_column << ",\n";
   out << "  \"lines_in_rig\": " << r.labelling.num_lines_in_rig << ",\n";
   out << "  \"lines_found\": " << r.num_lines_found << ",\n";

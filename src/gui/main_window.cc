@@ -835,7 +835,7 @@ void MainWindow::UpdateSummary() {
                    .arg(QString::fromStdString(stage).toHtmlEscaped())
                    .arg(ms, 0, 'f', 1);
   }
-  const QString html =
+  QString html =
       tr("<table cellspacing=2>"
          "<tr><td>Lines found</td><td align=right><b>%1</b> of %2</td></tr>"
          "<tr><td>Peaks</td><td align=right>%3</td></tr>"
@@ -847,7 +847,7 @@ void MainWindow::UpdateSummary() {
          "<tr><td>Gap samples filled</td><td align=right>%10</td></tr>"
          "<tr><td>Mesh vertices</td><td align=right>%11</td></tr>"
          "<tr><td>Mesh triangles</td><td align=right><b>%12</b></td></tr>"
-         "</table><p><b>Timings</b> (%13 ms)</p><table cellspacing=1>%14</table>")
+         "</table>")
           .arg(r.num_lines_found)
           .arg(r.labelling.num_lines_in_rig)
           .arg(r.peaks.Count())
@@ -859,9 +859,17 @@ void MainWindow::UpdateSummary() {
           .arg(r.cleanup.removed.size())
           .arg(r.filled.size())
           .arg(r.mesh.NumVertices())
-          .arg(r.mesh.NumFaces())
-          .arg(total_ms, 0, 'f', 0)
-          .arg(timings);
+          .arg(r.mesh.NumFaces());
+  if (r.labelling.loses_lines) {
+    // Labelling step 9 dropped what it could not label with confidence: say why the mesh has
+    // holes, above the timings, where it is seen.
+    html += tr("<p><b>The photo loses lines</b> (%1 % of the gaps between lines span lost ones: a dim "
+               "laser?): %2 segments whose line ids were uncertain were dropped. A brighter laser or a "
+               "higher-resolution photo keeps more.</p>")
+                .arg(100.0 * r.labelling.lost_line_share, 0, 'f', 0)
+                .arg(r.labelling.consensus_dropped_segments.size());
+  }
+  html += tr("<p><b>Timings</b> (%1 ms)</p><table cellspacing=1>%2</table>").arg(total_ms, 0, 'f', 0).arg(timings);
   parameters_->SetResultSummary(html);
 }
 

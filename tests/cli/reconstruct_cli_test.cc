@@ -49,12 +49,37 @@ TEST_F(ReconstructCli, WritesEachFormatAndTheReport) {
     EXPECT_GT(mesh.NumFaces(), 5000u) << ext;
     const std::string json = test::ReadWholeFile(dir_->path() / ("report" + ext + ".json"));
     EXPECT_NE(json.find("\"timings_ms\""), std::string::npos);
+    // A realistic photo keeps its lines: labelling's consensus (step 9) does not run.
+    EXPECT_NE(json.find("\"lost_line_share\": 0.0"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"segments_dropped_by_consensus\": 0,"), std::string::npos) << json;
   }
   EXPECT_TRUE(fs::exists(dir_->path() / "mesh.mtl"));
   // Progress went to stderr as plain lines (not a terminal here), results to stdout.
   const auto r = RunLasersnap("reconstruct " + Inputs() + " --output " + P("again.ply"));
   EXPECT_NE(r.err.find("lasersnap:"), std::string::npos);
   EXPECT_EQ(r.err.find("\r"), std::string::npos);
+}
+
+TEST_F(ReconstructCli, SaysWhenAPhotoLosesLinesAndWhatItDropped) {
+  // A dim laser (harsh imaging): labelling's consensus drops the segments whose ids are
+  // uncertain (step 9); the user is told why the mesh has holes, and the report counts them.
+  sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
+  imaging.supersample = 3;
+  const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), MakePrototypeRig(), imaging);
+  const fs::path dim = dir_->path() / "dim";
+  fs::create_directories(dim);
+  sim::WriteRasterShot(shot, dim, ".png", false);
+  const std::string in = "--laser " + test::ShellQuote(dim / "laser.png") + " --texture " +
+                         test::ShellQuote(dim / "texture.png") + " --rig " + test::ShellQuote(dim / "rig.yml");
+  const auto r = RunLasersnap("reconstruct " + in + " --output " + test::ShellQuote(dim / "mesh.ply") +
+                              " --json-report " + test::ShellQuote(dim / "report.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("the photo loses lines"), std::string::npos) << r.out;
+  const std::string json = test::ReadWholeFile(dim / "report.json");
+  EXPECT_EQ(json.find("\"segments_dropped_by_consensus\": 0,"), std::string::npos) << json;
+  // The realistic photo says nothing of the kind.
+  const auto plain = RunLasersnap("reconstruct " + Inputs() + " --output " + P("plain.ply"));
+  EXPECT_EQ(plain.out.find("loses lines"), std::string::npos) << plain.out;
 }
 
 TEST_F(ReconstructCli, NoFillHolesGivesFewerVertices) {
