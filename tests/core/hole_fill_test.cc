@@ -168,9 +168,10 @@ TEST(HoleFill, LeavesAGapOpenOverLinesSeenButNotPlaced) {
   EXPECT_EQ(count_line_5({}), 20);
   std::vector<cv::Point2f> crossing, beside, few;
   for (int u = 200; u < 240; ++u) {
-    // Two steep lines: rows 150 +- 10 over the gap, each within 4 px of row 150 for 8 columns.
+    // Two steep lines across the bridge's row 150, one running from row 140 to 160 over the gap,
+    // one from 170 to 150: within 4 px of the bridge at half of its 20 samples between them.
     crossing.emplace_back(static_cast<float>(u), 140.f + 0.5f * (u - 200));
-    crossing.emplace_back(static_cast<float>(u), 160.f - 0.5f * (u - 200) + 10.f);
+    crossing.emplace_back(static_cast<float>(u), 170.f - 0.5f * (u - 200));
     beside.emplace_back(static_cast<float>(u), 154.5f);
     if (u < 210) few.emplace_back(static_cast<float>(u), 150.f);
   }
