@@ -136,34 +136,28 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
     std::vector<std::vector<float>> unplaced_rows(bucket.size()), occupied_rows(bucket.size());
     for (const cv::Point2f& p : unplaced_peaks) unplaced_rows[bucket_of(p.x)].push_back(p.y);
     for (const cv::Point2f& p : occupied_peaks) occupied_rows[bucket_of(p.x)].push_back(p.y);
+    // Whether peaks (rows by bucket) lie within `radius` rows of the bridge first..last in a third
+    // of its samples or more.
+    auto held_by = [&](const std::vector<std::vector<float>>& rows_of, float radius, size_t first, size_t last) {
+      size_t near = 0;
+      for (size_t i = first; i < last; ++i) {
+        const auto& rows = rows_of[bucket_of(pixels[i].x)];
+        near += std::any_of(rows.begin(), rows.end(), [&](float v) { return std::abs(v - pixels[i].y) < radius; });
+      }
+      return 3 * near >= last - first;
+    };
     for (const auto& [first, last] : gaps) {
-      bool free = true;
       // A line labelling could not place, running along the bridge within a spacing of it in a
       // third of its columns, is the gap's own line more likely than a hole: on the clean head
       // the lips' lines were dropped, and line 44 was bridged 44 px across the face 5 px above
       // its own unplaced course on the upper lip (1.4 mm RMS, a third of the head's squared
       // error).
-      if (!unplaced_peaks.empty()) {
-        size_t alongside = 0;
-        for (size_t i = first; i < last; ++i) {
-          const auto& rows = unplaced_rows[bucket_of(pixels[i].x)];
-          alongside += std::any_of(rows.begin(), rows.end(), [&](float v) { return std::abs(v - pixels[i].y) < 2 * half_spacing; });
-        }
-        if (3 * alongside >= last - first) free = false;
-      }
+      bool free = unplaced_peaks.empty() || !held_by(unplaced_rows, 2 * half_spacing, first, last);
       // Lines seen there whose ids the labelling left open hold the place: a bridge through them
       // would lay this line over theirs. On the harsh head at noise seed 4, the cheeks' lines
       // 22-40 were bridged straight across the nose, whose own lines were dropped: 119 filled
       // samples 8-30 mm behind it.
-      if (free && !occupied_peaks.empty()) {
-        size_t over = 0;
-        for (size_t i = first; i < last; ++i) {
-          const auto& rows = occupied_rows[bucket_of(pixels[i].x)];
-          over += std::any_of(rows.begin(), rows.end(),
-                              [&](float v) { return std::abs(v - pixels[i].y) < half_spacing; });
-        }
-        if (3 * over >= last - first) free = false;
-      }
+      if (free && !occupied_peaks.empty()) free = !held_by(occupied_rows, half_spacing, first, last);
       for (size_t i = first; i < last && free; ++i) {
         const float u = static_cast<float>(pixels[i].x), v = static_cast<float>(pixels[i].y);
         for (int bi = bucket_of(u - 0.5 * step); bi <= bucket_of(u + 0.5 * step) && free; ++bi) {

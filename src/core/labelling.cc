@@ -1571,20 +1571,16 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     }
     return 2 * agree >= all;
   };
-  std::vector<char> counts(consensus_ids.size());
-  for (size_t run = 0; run < consensus_ids.size(); ++run) counts[run] = agreeing_peaks(consensus_ids[run]);
-  for (size_t run = 0; run < consensus_ids.size(); ++run) {
-    if (!counts[run]) continue;
-    const std::vector<int>& ids = consensus_ids[run];
+  std::vector<char> disagreed(num_segments, 0);
+  for (const std::vector<int>& ids : consensus_ids) {
+    if (!agreeing_peaks(ids)) continue;
     for (int s = 0; s < num_segments; ++s) {
-      if (line_id[s] >= 0 && (s >= static_cast<int>(ids.size()) || ids[s] != line_id[s])) {
-        line_id[s] = -1;
-        result.consensus_dropped_segments.push_back(s);
-      }
+      disagreed[s] |= line_id[s] >= 0 && (s >= static_cast<int>(ids.size()) || ids[s] != line_id[s]);
     }
   }
   for (int s = 0; s < num_segments; ++s) {
-    const int id = line_id[s];
+    if (disagreed[s]) result.consensus_dropped_segments.push_back(s);
+    const int id = disagreed[s] ? -1 : line_id[s];
     segments[s].line_id = id;
     result.segment_line_id[s] = id;
     if (id >= 0) ++result.num_labelled_segments;
