@@ -79,22 +79,47 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       // has too few samples.
       cv::Vec3d ma = pb - pa, mb = pb - pa;
       constexpr size_t kBaseline = 8;
-      // The row where each side's course (its image slope over the baseline) meets the other end.
-      double row_mismatch = 0.0;
-      if (k >= kBaseline) {
-        const Sample3D& a0 = *pts[k - kBaseline];
+      // The row where each side's course (its image slope over the baseline) meets the other
+      // end. Where a side has fewer samples within the baseline's reach (a short run, or the
+      // cleanup took samples out of it), its course from its run of consecutive samples, if at
+      // least kMinCourseSamples long: without it a bridge across an occlusion edge went unchecked
+      // (realistic head, seed 22: line 41 bridged 11 rows up across a cheek's rim).
+      constexpr size_t kMinCourseSamples = 4;
+      const double reach = 1.5 * kBaseline * step;
+      // A short baseline's slope is noisier: its course's row at the far end may be off by about
+      // a pixel of centre noise times the gap over the baseline, on top of the tolerance.
+      constexpr double kShortCourseNoisePx = 1.0;
+      double row_mismatch = 0.0;  // beyond a short course's noise
+      {
+        size_t j = k >= kBaseline ? k - kBaseline : 0;
+        while (j < k && a.pixel[0] - pts[j]->pixel[0] > reach) ++j;
+        if (k - j < kBaseline) j = std::max(j, k + 1 - run_before[k]);  // a short course: its own run
+        const Sample3D& a0 = *pts[j];
         const double d0 = a.pixel[0] - a0.pixel[0];
-        if (d0 > 0 && d0 <= 1.5 * kBaseline * step) {
-          ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
-          row_mismatch = std::max(row_mismatch, std::abs(a.pixel[1] + (a.pixel[1] - a0.pixel[1]) * (du / d0) - b.pixel[1]));
+        if (k - j + 1 >= kMinCourseSamples && d0 > 0) {
+          const double mismatch = std::abs(a.pixel[1] + (a.pixel[1] - a0.pixel[1]) * (du / d0) - b.pixel[1]);
+          if (k - j == kBaseline) {
+            ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
+            row_mismatch = std::max(row_mismatch, mismatch);
+          } else {
+            row_mismatch = std::max(row_mismatch, mismatch - kShortCourseNoisePx * du / d0);
+          }
         }
       }
-      if (k + 1 + kBaseline < pts.size()) {
-        const Sample3D& b1 = *pts[k + 1 + kBaseline];
+      {
+        size_t j = std::min(pts.size() - 1, k + 1 + kBaseline);
+        while (j > k + 1 && pts[j]->pixel[0] - b.pixel[0] > reach) --j;
+        if (j - (k + 1) < kBaseline) j = std::min(j, k + static_cast<size_t>(run_after[k + 1]));
+        const Sample3D& b1 = *pts[j];
         const double d1 = b1.pixel[0] - b.pixel[0];
-        if (d1 > 0 && d1 <= 1.5 * kBaseline * step) {
-          mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
-          row_mismatch = std::max(row_mismatch, std::abs(b.pixel[1] - (b1.pixel[1] - b.pixel[1]) * (du / d1) - a.pixel[1]));
+        if (j - k >= kMinCourseSamples && d1 > 0) {
+          const double mismatch = std::abs(b.pixel[1] - (b1.pixel[1] - b.pixel[1]) * (du / d1) - a.pixel[1]);
+          if (j - (k + 1) == kBaseline) {
+            mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
+            row_mismatch = std::max(row_mismatch, mismatch);
+          } else {
+            row_mismatch = std::max(row_mismatch, mismatch - kShortCourseNoisePx * du / d1);
+          }
         }
       }
       if (row_mismatch > options.max_row_mismatch_px + 0.04 * du) continue;

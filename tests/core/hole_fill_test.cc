@@ -95,6 +95,38 @@ TEST(HoleFill, DoesNotJoinTwoLinesThatShareAnId) {
   EXPECT_EQ(FillHoles(sloped, rig, HoleFillOptions{}).size(), 20u);
 }
 
+TEST(HoleFill, ChecksTheCourseOfAShortRunAtAGapsEnd) {
+  // Line 5 runs flat at row 150 and ends in a short run of 5 samples (the cleanup took the
+  // samples before it); across the gap a run of 6 samples 8 rows lower (the next line, seen past
+  // an occlusion edge with the same id). Neither side has the 8-sample baseline; each run's own
+  // course still says the ends are not one line. The gap between the long run and the short one
+  // on the same row is bridged.
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 160, 150.0, 5);
+  AddLine(samples, rig, 176, 186, 150.0, 5);  // 176-184
+  AddLine(samples, rig, 200, 212, 158.0, 5);  // 200-210
+  std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{});
+  EXPECT_EQ(filled.size(), 8u);  // 160-174
+  for (const Sample3D& s : filled) {
+    EXPECT_LT(s.pixel[0], 176.f);
+    EXPECT_NEAR(s.pixel[1], 150.0, 0.01);
+  }
+  // The same ends on one course (the far run on row 150 too) are bridged, 186-198 included.
+  samples.clear();
+  AddLine(samples, rig, 100, 160, 150.0, 5);
+  AddLine(samples, rig, 176, 186, 150.0, 5);
+  AddLine(samples, rig, 200, 212, 150.0, 5);
+  EXPECT_EQ(FillHoles(samples, rig, HoleFillOptions{}).size(), 15u);
+  // Runs of fewer than 4 samples give no course (their slope is noise): 3-sample runs on both
+  // sides of the step are bridged, as before.
+  samples.clear();
+  AddLine(samples, rig, 100, 160, 150.0, 5);
+  AddLine(samples, rig, 176, 182, 150.0, 5);  // 176-180
+  AddLine(samples, rig, 200, 206, 158.0, 5);  // 200-204
+  EXPECT_EQ(FillHoles(samples, rig, HoleFillOptions{}).size(), 17u);  // 160-174 and 182-198
+}
+
 TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {
   // Line 5 is hidden over u 200-238 by a nearer surface whose own lines (ids 7 and 8, shifted
   // down by the nearer depth) cross the place where line 5 would run.
