@@ -453,25 +453,81 @@ double EstimateThresholdAndNoise(const cv::Mat& s, const cv::Mat& background, do
 }
 }  // namespace
 
-std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end) {
+namespace {
+// The faint candidates among the maxima of a profile down column u (profile row i = image row
+// first_row + i), between image rows [row_begin, row_end).
+std::vector<LinePeak> FaintCandidatesOfProfile(const LinePeaks& peaks, const cv::Mat& profile, int first_row, int u,
+                                               int row_begin, int row_end) {
   std::vector<LinePeak> found;
-  const cv::Mat& s = peaks.unsmoothed;
-  if (s.empty() || u < 0 || u >= s.cols) return found;
   constexpr int kDipReach = 3;
-  for (int v = std::max(1, row_begin); v < std::min(s.rows - 1, row_end); ++v) {
-    const float peak = s.at<float>(v, u);
-    if (!(peak >= s.at<float>(v - 1, u) && peak > s.at<float>(v + 1, u))) continue;
-    int r_up = v, r_down = v;
-    DipsAround(s, u, v, kDipReach, &r_up, &r_down);
-    const float dip_up = s.at<float>(r_up, u), dip_down = s.at<float>(r_down, u);
+  const int i0 = std::max(1, row_begin - first_row), i1 = std::min(profile.rows - 1, row_end - first_row);
+  for (int i = i0; i < i1; ++i) {
+    const float peak = profile.at<float>(i, 0);
+    if (!(peak >= profile.at<float>(i - 1, 0) && peak > profile.at<float>(i + 1, 0))) continue;
+    int r_up = i, r_down = i;
+    DipsAround(profile, 0, i, kDipReach, &r_up, &r_down);
+    const float dip_up = profile.at<float>(r_up, 0), dip_down = profile.at<float>(r_down, 0);
     if (peak - std::max(dip_up, dip_down) < peaks.faint_prominence) continue;
-    const PeakProfile profile = MeasurePeak(s, u, v, r_up, r_down, std::min(dip_up, dip_down));
-    LinePeak candidate{u, profile.v, peak, profile.width};
-    candidate.symmetry = profile.symmetry;
+    const PeakProfile measured = MeasurePeak(profile, 0, i, r_up, r_down, std::min(dip_up, dip_down));
+    LinePeak candidate{u, measured.v + first_row, peak, measured.width};
+    candidate.symmetry = measured.symmetry;
     if (!peaks.texture_bgr.empty()) candidate.albedo = TextureUnder(peaks.texture_bgr, u, candidate.v, peaks.laser_channel);
     found.push_back(candidate);
   }
   return found;
+}
+}  // namespace
+
+std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end) {
+  const cv::Mat& s = peaks.unsmoothed;
+  if (s.empty() || u < 0 || u >= s.cols) return {};
+  return FaintCandidatesOfProfile(peaks, s.col(u), 0, u, row_begin, row_end);
+}
+
+std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end, double course_slope,
+                                      int along_half_span) {
+  const cv::Mat& s = peaks.unsmoothed;
+  if (s.empty() || u < 0 || u >= s.cols) return {};
+  if (along_half_span <= 0) return FaintCandidates(peaks, u, row_begin, row_end);
+  // The profile averaged over columns u - h .. u + h, each read at the rows the course passes
+  // through there (linear interpolation down the column): speckle averages out over the
+  // columns, the line does not.
+  constexpr int kMargin = 5;  // the dips' reach and the centre fit's neighbours
+  const int first = std::max(0, row_begin - kMargin), last = std::min(s.rows, row_end + kMargin);
+  if (last - first < 3) return {};
+  // On the stack for the few rows tracking asks for (it asks once per column it follows).
+  constexpr int kStackRows = 64;
+  std::array<float, kStackRows> stack_rows;
+  std::vector<float> heap_rows;
+  float* out = stack_rows.data();
+  if (last - first > kStackRows) {
+    heap_rows.resize(last - first);
+    out = heap_rows.data();
+  }
+  std::fill(out, out + (last - first), 0.f);
+  cv::Mat profile(last - first, 1, CV_32F, out);
+  int columns = 0;
+  for (int k = -along_half_span; k <= along_half_span; ++k) {
+    const int uk = u + k;
+    if (uk < 0 || uk >= s.cols) continue;
+    ++columns;
+    // The same sub-row shift for the whole column: one pair of weights.
+    const double shifted = first + course_slope * k;
+    const int r0 = static_cast<int>(std::floor(shifted));
+    const float f = static_cast<float>(shifted - r0);
+    const size_t stride = s.step1();
+    const float* col = s.ptr<float>() + uk;
+    for (int i = 0; i < profile.rows; ++i) {
+      const int r = r0 + i;
+      if (r >= 0 && r + 1 < s.rows) {
+        out[i] += (1 - f) * col[r * stride] + f * col[(r + 1) * stride];
+      } else {  // past the image's top or bottom: its edge row
+        out[i] += col[std::clamp(r, 0, s.rows - 1) * stride];
+      }
+    }
+  }
+  profile /= columns;
+  return FaintCandidatesOfProfile(peaks, profile, first, u, row_begin, row_end);
 }
 
 double EstimatePeakThreshold(const cv::Mat& s) {

@@ -347,6 +347,7 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.tracking.max_extension_px = scale_int(o.tracking.max_extension_px);
   o.tracking.min_clearance_px *= k;
   o.tracking.lookahead_px = scale_int(o.tracking.lookahead_px);
+  o.tracking.along_half_span_px = scale_int(o.tracking.along_half_span_px);
   o.holes.max_gap_px *= k;
   o.holes.max_gap_px_when_lines_lost *= k;
   o.mesh.max_image_edge_px *= k;

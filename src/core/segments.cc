@@ -616,9 +616,9 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
 void LineTrackingOptions::Check() const {
   if (!(max_offset_px > 0 && max_offset_px <= 8) || max_extension_px < 0 || max_extension_px > 4096 ||
       !(max_albedo_ratio == 0 || max_albedo_ratio > 1) || !(min_clearance_px >= 0 && min_clearance_px <= 64) ||
-      lookahead_px < 0 || lookahead_px > 256) {
+      lookahead_px < 0 || lookahead_px > 256 || along_half_span_px < 0 || along_half_span_px > 32) {
     ThrowUsage("line tracking options: offset 0-8 px, extension 0-4096 px, albedo ratio 0 or above 1, "
-               "clearance 0-64 px, lookahead 0-256 px");
+               "clearance 0-64 px, lookahead 0-256 px, span along the line 0-32 px");
   }
 }
 
@@ -665,15 +665,20 @@ class Occupancy {
       if (std::abs(o.v - v) < half_window) fn(o);
     }
   }
-  // Whether any peak, of a segment or of none, lies in column u within half_window rows of v.
-  bool AnyNear(int u, float v, float half_window) const {
+  // Whether any peak lies in column u within half_window rows of v: a segment's, or one of no
+  // segment at least same_line_within rows off (closer, it is the tracked line's own peak,
+  // which the segments left out).
+  bool AnyNear(int u, float v, float half_window, float same_line_within) const {
     bool any = false;
     ForEachNear(u, v, half_window, [&](const Occupant&) { any = true; });
     if (any || u >= static_cast<int>(peaks_.columns.size())) return any;
     const auto& column = peaks_.columns[u];  // sorted by row
-    const auto it = std::lower_bound(column.begin(), column.end(), v - half_window,
-                                     [](const LinePeak& p, float row) { return p.v < row; });
-    return it != column.end() && it->v < v + half_window;
+    for (auto it = std::lower_bound(column.begin(), column.end(), v - half_window,
+                                    [](const LinePeak& p, float row) { return p.v < row; });
+         it != column.end() && it->v < v + half_window; ++it) {
+      if (std::abs(it->v - v) >= same_line_within) return true;
+    }
+    return false;
   }
   bool HasLine(int u, int line_id) const {
     auto same = [&](const Occupant& o) { return o.line_id == line_id; };
@@ -731,7 +736,8 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
         if (u < 0 || u >= width) break;
         const float predicted = v + static_cast<float>(slope * dir);
         const int row = static_cast<int>(std::lround(predicted));
-        const std::vector<LinePeak> candidates = FaintCandidates(peaks, u, row - reach, row + reach + 1);
+        const std::vector<LinePeak> candidates =
+            FaintCandidates(peaks, u, row - reach, row + reach + 1, slope, options.along_half_span_px);
         int best = -1;
         float best_offset = max_offset;
         for (size_t j = 0; j < candidates.size(); ++j) {
@@ -750,7 +756,7 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
         for (size_t j = 0; j < candidates.size() && !doubtful; ++j) {
           doubtful = static_cast<int>(j) != best && std::abs(candidates[j].v - next.v) < clearance;
         }
-        doubtful = doubtful || occupants.AnyNear(u, next.v, clearance) || occupants.HasLine(u, seg.line_id);
+        doubtful = doubtful || occupants.AnyNear(u, next.v, clearance, max_offset) || occupants.HasLine(u, seg.line_id);
         // A silhouette: the texture steps.
         if (options.max_albedo_ratio > 0 && albedo > 0 && next.albedo > 0 &&
             (next.albedo > options.max_albedo_ratio * albedo || albedo > options.max_albedo_ratio * next.albedo)) {

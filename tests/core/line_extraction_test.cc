@@ -1,6 +1,7 @@
 // Paper 4.1 on images with known line positions: sub-pixel centres, threshold, rejections.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -219,6 +220,68 @@ TEST(LineExtraction, FaintCandidatesResolveLinesTheGaussianMerges) {
   const LinePeaks without = ExtractLinePeaks(img, options);
   EXPECT_TRUE(without.unsmoothed.empty());
   EXPECT_TRUE(FaintCandidates(without, 160, 0, img.rows).empty());
+}
+
+// A faint sloped line in noise (a limb, where the line fades into the speckle). Line tracking
+// stops at the first column without a candidate on the course: in a single column's profile the
+// line shows in runs of a few columns, between noise maxima that pull the centre off; averaged
+// along the course over five columns it shows in long runs, with its centres on the line.
+TEST(LineExtraction, FaintCandidatesAlongTheCourseFollowAFadingLine) {
+  constexpr double kSlope = 0.3;  // rows per column
+  std::vector<double> rows;
+  for (double v = 30.3; v < 200; v += 9.0) rows.push_back(v);
+  const cv::Mat img = DrawLines(rows, kSlope, 12, 40, 5.0);
+  LineExtractionOptions options;
+  options.threshold = 14.0;  // faint prominence 7: the line's own, and the noise maxima's
+  const LinePeaks peaks = ExtractLinePeaks(img, options);
+  struct Result {
+    size_t runs = 0, found = 0, off = 0;
+    double sum2 = 0;
+  };
+  auto follow = [&](int half_span) {
+    Result result;
+    for (double r0 : rows) {
+      bool in_run = false;
+      for (int u = 10; u < img.cols - 10; ++u) {
+        const double r = r0 + kSlope * u;
+        if (r < 12 || r > img.rows - 12) continue;
+        const int row = static_cast<int>(std::lround(r));
+        double best = 1e9;
+        for (const LinePeak& p : FaintCandidates(peaks, u, row - 2, row + 3, kSlope, half_span)) {
+          if (std::abs(p.v - r) < std::abs(best)) best = p.v - r;
+        }
+        const bool on_line = std::abs(best) < 1.0;
+        if (on_line) {
+          ++result.found;
+          result.sum2 += best * best;
+        } else if (best < 1e9) {
+          ++result.off;
+        }
+        if (on_line && !in_run) ++result.runs;
+        in_run = on_line;
+      }
+    }
+    return result;
+  };
+  const Result column = follow(0), along = follow(2);
+  const double run_column = static_cast<double>(column.found) / column.runs,
+               run_along = static_cast<double>(along.found) / along.runs;
+  const double rms_column = std::sqrt(column.sum2 / column.found), rms_along = std::sqrt(along.sum2 / along.found);
+  std::printf("column alone: runs of %.1f columns, %zu off the line, centre RMS %.3f px; along the course: "
+              "%.1f, %zu, %.3f px\n", run_column, column.off, rms_column, run_along, along.off, rms_along);
+  EXPECT_GT(run_along, 2.5 * run_column);  // measured 10.1 vs 3.5
+  EXPECT_LT(along.off, column.off / 20);
+  EXPECT_LT(rms_along, 0.7 * rms_column);
+  EXPECT_LT(rms_along, 0.3);
+  // Span 0 is the column alone.
+  for (int u : {40, 160}) {
+    const auto a = FaintCandidates(peaks, u, 0, img.rows), b = FaintCandidates(peaks, u, 0, img.rows, kSlope, 0);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i].v, b[i].v);
+  }
+  // At the image's edges the columns that exist are averaged.
+  EXPECT_FALSE(FaintCandidates(peaks, 0, 0, img.rows, kSlope, 2).empty());
+  EXPECT_TRUE(FaintCandidates(peaks, img.cols, 0, img.rows, kSlope, 2).empty());
 }
 
 // A broad blob with speckle on it has shallow dips near its top; they must not make it a line.
@@ -703,11 +766,18 @@ TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
     EXPECT_EQ(c.segments[0].peaks.back().u, 160 - options.lookahead_px - 1);
   }
   {
-    // A second candidate 3 px away from u = 120 on: crowded, stop there.
+    // A second candidate 3 px away from u = 120 on: crowded, stop there (within the span the
+    // candidates are averaged over along the course, which blurs where the crowding begins).
     TrackingCase c = FadingLine(255, 0.f);
     c.DrawFaint(120, 250, Course, 3.f);
     ExtendLabelledLines(c.segments, c.peaks, options, 4);
-    EXPECT_EQ(c.segments[0].peaks.back().u, 119);
+    EXPECT_NEAR(c.segments[0].peaks.back().u, 119, options.along_half_span_px);
+    LineTrackingOptions column_alone = options;
+    column_alone.along_half_span_px = 0;
+    TrackingCase d = FadingLine(255, 0.f);
+    d.DrawFaint(120, 250, Course, 3.f);
+    ExtendLabelledLines(d.segments, d.peaks, column_alone, 4);
+    EXPECT_EQ(d.segments[0].peaks.back().u, 119);
   }
   {
     // The texture under the candidates darkens by 1.3x from u = 130 on: a silhouette.
@@ -758,6 +828,20 @@ TEST(Segments, TrackingStopsWhereTheLineIsDoubtful) {
     options.enabled = false;
     EXPECT_EQ(ExtendLabelledLines(d.segments, d.peaks, options, 4), 0u);
   }
+}
+
+TEST(Segments, TrackingPassesTheLinesOwnPeaksThatNoSegmentHolds) {
+  // Peaks of the line itself that the segments left out (too short a run) lie on its course:
+  // they are not another line crowding it. A peak of no segment 2 px off still is.
+  LineTrackingOptions options;
+  TrackingCase c = FadingLine(255, 0.f);
+  for (int u = 130; u < 133; ++u) c.peaks.columns[u].push_back({u, Course(u) + 0.3f, 60.f, 3.f});
+  ExtendLabelledLines(c.segments, c.peaks, options, 4);
+  EXPECT_EQ(c.segments[0].peaks.back().u, 100 + options.max_extension_px);
+  TrackingCase d = FadingLine(255, 0.f);
+  for (int u = 130; u < 133; ++u) d.peaks.columns[u].push_back({u, Course(u) + 2.f, 60.f, 3.f});
+  ExtendLabelledLines(d.segments, d.peaks, options, 4);
+  EXPECT_EQ(d.segments[0].peaks.back().u, 129);
 }
 
 }  // namespace

@@ -529,12 +529,12 @@ TEST(Reconstruction, TheDepthCheckDoesNotMoveTheUpperLipsTopLineAcrossItsRim) { 
 // own predictions made a depth edge, the depth check interpolated between the cheek's line
 // above and the face's line below, and moved fragments of the face's line just below the rim
 // one id up (noise seed 20, held out from the tuning until then: > 4 mm 0.29 %, ids 99.78 %).
-// Half a step: 0.16 %, 99.90 %.
+// Half a step: 0.16 %, 99.90 % (with line tracking along the lines' course, 0.24 -> 0.11 %).
 TEST(Reconstruction, TheDepthCheckSeesTheStepBelowACheeksRim) {
   ReconstructionOptions off;
   off.labels.depth_edge_step_fraction = 1.0;
   const OffOn m = MeasureOffOn("head", "realistic", 20, off);
-  EXPECT_GT(m.over_off, 0.0025);
+  EXPECT_GT(m.over_off, 0.002);  // over the realistic target without it
   EXPECT_LE(m.over_on, 0.002);
   EXPECT_GT(m.ids_on, m.ids_off + 0.0005);
 }
@@ -954,7 +954,8 @@ TEST(Reconstruction, CoverageAt640IsBoundByLinesTooCloseToResolve) {
   // 4 px from the next line does not reach 97 % on the ball; the reconstruction stays below
   // that bound. Measured (realistic, seed 1): all lines 99.2 / 99.3 / 97.6 % (sphere / pot /
   // head), lines >= 3 px apart 97.5 / 99.2 / 97.2 %, >= 4 px 92.4 / 98.1 / 96.1 %; the
-  // reconstruction 88.5 / 92.7 / 90.5 %.
+  // reconstruction 90.1 / 93.0 / 91.3 % (88.5 / 92.7 / 90.5 before line tracking searched along
+  // the lines' course).
   for (const std::string name : {"sphere", "pot", "head"}) {
     const auto scene = sim::MakeScene(name);
     const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
