@@ -507,7 +507,11 @@ std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_beg
   std::fill(out, out + (last - first), 0.f);
   cv::Mat profile(last - first, 1, CV_32F, out);
   int columns = 0;
-  for (int k = -along_half_span; k <= along_half_span; ++k) {
+  // At most five columns, spread over the span: in a larger photo neighbouring columns see much
+  // the same blur and speckle (at 1280 and 1600 px the results equal those of every column
+  // within 0.02 points of coverage), and the cost stays that of the 640-px photo.
+  const int stride = (along_half_span + 1) / 2;
+  for (int k = -along_half_span; k <= along_half_span; k += stride) {
     const int uk = u + k;
     if (uk < 0 || uk >= s.cols) continue;
     ++columns;
