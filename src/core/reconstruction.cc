@@ -337,6 +337,7 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.extraction.max_line_width_px *= k;
   o.extraction.background_half_window_px = scale_int(o.extraction.background_half_window_px);
   o.segments.max_row_jump_px *= k;
+  o.segments.min_row_step_px *= k;
   o.segments.min_segment_length_px = scale_int(o.segments.min_segment_length_px);
   o.segments.smoothing_half_window = scale_int(o.segments.smoothing_half_window);
   o.segments.texture_window_px = scale_int(o.segments.texture_window_px);

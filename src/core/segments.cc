@@ -17,8 +17,8 @@ void SegmentOptions::Check() const {
       !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
       !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
       !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || !(min_kink_bend >= 0) ||
-      !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || texture_window_px < 1 ||
-      texture_window_px > 16) {
+      !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || !(min_row_step_px >= 0) ||
+      texture_window_px < 1 || texture_window_px > 16) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -493,6 +493,49 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
   return SplitAtCuts(std::move(segments), all_cuts);
 }
 
+// Beyond the paper: a line is cut where its row steps: the lines fitted to the k peaks before
+// and after a peak (the one in the step, if the step took a column) meet its column min_step
+// apart. On one surface a line bends but does not jump. Where a line fades out, the chain can
+// walk on into the next line's continuation a few rows away (harsh pot, noise seed 20: line 41
+// into line 42, 3 rows in two columns, and everything below one id off).
+std::vector<Segment> SplitAtSteps(std::vector<Segment> segments, double min_step, int w) {
+  const int k = 5 * w;
+  std::vector<std::vector<int>> all_cuts(segments.size());
+  ForEachSegment(segments.size(), [&](int si) {
+    const auto& p = segments[si].peaks;
+    const int n = static_cast<int>(p.size());
+    if (n < 2 * k + 1) return;
+    std::vector<std::array<double, 4>> sums(n + 1, {0.0, 0.0, 0.0, 0.0});
+    for (int i = 0; i < n; ++i) {
+      const double u = p[i].u - p[0].u, v = p[i].v;
+      sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
+    }
+    // The row of the line fitted to peaks [a, b) at peak i's column.
+    auto row_at = [&](int a, int b, int i) {
+      const double m = b - a, su = sums[b][0] - sums[a][0], sv = sums[b][1] - sums[a][1];
+      const double slope = SlopeFromSums(m, su, sv, sums[b][2] - sums[a][2], sums[b][3] - sums[a][3]);
+      return sv / m + slope * (p[i].u - p[0].u - su / m);
+    };
+    auto step = [&](int i) { return std::abs(row_at(i - k, i, i) - row_at(i + 1, i + 1 + k, i)); };
+    std::vector<int>& cuts = all_cuts[si];
+    for (int i = k; i + k < n; ++i) {
+      if (step(i) < min_step) continue;
+      int best = i;
+      double best_step = step(i);
+      for (int j = i + 1; j < i + k && j + k < n; ++j) {
+        const double s = step(j);
+        if (s > best_step) best_step = s, best = j;
+      }
+      // The peak in the step goes with the side whose line it is nearer.
+      const bool with_before = std::abs(p[best].v - row_at(best - k, best, best)) <=
+                               std::abs(p[best].v - row_at(best + 1, best + 1 + k, best));
+      cuts.push_back(with_before ? best + 1 : best);
+      i = best + k;
+    }
+  });
+  return SplitAtCuts(std::move(segments), all_cuts);
+}
+
 }  // namespace
 
 std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOptions& options) {
@@ -598,6 +641,9 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   if (options.min_kink_bend > 0 && options.min_junction_albedo_ratio > 0) {
     segments = SplitAtKinks(std::move(segments), bright, options.min_junction_albedo_ratio, options.min_kink_bend,
                             options.max_kink_valley_ratio, options.texture_window_px);
+  }
+  if (options.min_row_step_px > 0) {
+    segments = SplitAtSteps(std::move(segments), options.min_row_step_px, options.texture_window_px);
   }
   std::vector<Segment> kept;
   kept.reserve(segments.size());

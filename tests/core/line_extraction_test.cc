@@ -651,6 +651,48 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
   EXPECT_EQ(pieces(make(121.f, 121.f, true, 1.f, 0.9f), no_crease).first, 1);
 }
 
+// Where a line fades out, the chain walks on into the next line's continuation 3 rows lower
+// (harsh pot, noise seed 20: line 41 into line 42 within two columns, with everything below one
+// id off): the row steps, and the line is cut there. A sharp bend of the same lines, without a
+// step, is no cut; nor is a step below the limit or with the cut off.
+TEST(Segments, ALineIsCutWhereItsRowSteps) {
+  auto make = [](float step, bool bend) {
+    LinePeaks peaks;
+    peaks.image_size = cv::Size(200, 140);
+    peaks.columns.assign(200, {});
+    for (int u = 40; u < 160; ++u) {
+      LinePeak p;
+      p.u = u;
+      const float x = static_cast<float>(u - 100);
+      // The step: a transition peak halfway at u = 100, then `step` rows lower from u = 101.
+      p.v = 56.f + 0.05f * x + (u > 100 ? step : u == 100 ? 0.5f * step : 0.f);
+      if (bend) p.v = 56.f + (x < 0 ? 0.35f * x : 0.05f * x);
+      p.intensity = 150.f;
+      p.width_px = 2.5f;
+      peaks.columns[u].push_back(p);
+    }
+    return peaks;
+  };
+  auto pieces = [](const LinePeaks& peaks, const SegmentOptions& o = SegmentOptions{}) {
+    const std::vector<Segment> segs = GroupIntoSegments(peaks, o);
+    std::vector<int> ends;
+    for (const Segment& s : segs) ends.push_back(s.last_u());
+    std::sort(ends.begin(), ends.end());
+    return ends;
+  };
+  const std::vector<int> cut = pieces(make(3.f, false));
+  ASSERT_EQ(cut.size(), 2u);
+  EXPECT_NEAR(cut[0], 100, 1);
+  EXPECT_EQ(pieces(make(1.5f, false)).size(), 1u);
+  EXPECT_EQ(pieces(make(0.f, true)).size(), 1u);
+  SegmentOptions off;
+  off.min_row_step_px = 0;
+  EXPECT_EQ(pieces(make(3.f, false), off).size(), 1u);
+  SegmentOptions bad;
+  bad.min_row_step_px = -1;
+  EXPECT_THROW(GroupIntoSegments(make(3.f, false), bad), Error);
+}
+
 // The smoothing along a segment (sliding window sums) equals a direct least-squares quadratic
 // fit over +-h peaks for every peak, also across bridged column gaps and at 1600-px columns.
 TEST(Segments, SmoothingIsTheLocalQuadraticFit) {

@@ -719,6 +719,19 @@ TEST(Reconstruction, ScenesKeepTheirIdsUnderAnotherRenderingsBlur) {
   }
 }
 
+// Segments: under a dim laser, line 41 of the pot fades out at u = 370 and its chain walks on
+// into line 42's continuation, 3 rows lower within two columns; everything below came out one id
+// off (harsh, noise seed 20: 1.77 %). Cut where the row steps: 0.22 %. Over seeds 1-30 the harsh
+// pot's mean went 0.085 -> 0.020 % (worst 1.77 -> 0.22 %), the realistic ball's 0.034 -> 0.014 %.
+TEST(Reconstruction, ALineIsCutWhereItsChainStepsIntoTheNextLine) {
+  ReconstructionOptions off;
+  off.segments.min_row_step_px = 0;
+  const OffOn m = MeasureOffOn("pot", "harsh", 20, off);
+  EXPECT_GT(m.over_off, 0.01);
+  EXPECT_LE(m.over_on, 0.005);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.01);
+}
+
 // Labelling step 7: under a dim laser (and JPEG) the lines on the pot's dark band and the
 // tilted plane's dark squares drown in noise that the albedo normalisation lifts with them;
 // the peaks found there sit between two lines. Since they cast no votes (step 1, VotingPeaks)
@@ -727,12 +740,16 @@ TEST(Reconstruction, ScenesKeepTheirIdsUnderAnotherRenderingsBlur) {
 // 0.16 %). Checked against the brighter lines around the patch they are dropped: realistic
 // pot at seed 5 0.137 -> 0.017 %, harsh tilted plane at seed 9 0.160 -> 0.035 % (at seed 6,
 // 0.053 -> 0 % until the texture cut took the mixed end pieces off the lines: 0.012 -> 0 %).
+// Measured with the cut where a line's row steps off on both sides: it cuts those segments at
+// the pot's band too (seed 5 with the check off: 0.017 %).
 TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.segments.min_row_step_px = 0;
+  ReconstructionOptions off = on;
   off.labels.dark_patch_albedo_ratio = 0.0;
   for (const auto& [scene, preset, seed] : {std::tuple<std::string, std::string, unsigned>{"pot", "realistic", 5},
                                             {"tilted-plane", "harsh", 9}}) {
-    const OffOn m = MeasureOffOn(scene, preset, seed, off);
+    const OffOn m = MeasureOffOn(scene, preset, seed, off, on);
     EXPECT_GT(m.over_off, 0.0004) << scene;
     EXPECT_LT(m.over_on, 0.5 * m.over_off) << scene;
     EXPECT_GE(m.ids_on, m.ids_off) << scene;
@@ -755,12 +772,15 @@ TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
 // Labelling step 7, the ends: a segment on the pot's dark band can pass the lattice check in
 // its middle while its end runs along a row across the next sloping line (5-11 mm off). The
 // checked peaks of that end all miss: it is cut off, left unlabelled. Realistic imaging, noise
-// seeds 5 and 2: > 4 mm 0.137 -> 0.017 % and 0.119 -> 0.017 %.
+// seeds 5 and 2: > 4 mm 0.137 -> 0.017 % and 0.119 -> 0.017 % (with the cut where a line's row
+// steps off on both sides: that cut takes such an end off too).
 TEST(Reconstruction, APatchSegmentsEndThatRunsOffItsLineIsCutOff) {
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.segments.min_row_step_px = 0;
+  ReconstructionOptions off = on;
   off.labels.cut_dark_patch_ends = false;
   for (const auto& [preset, seed] : {std::pair<std::string, unsigned>{"realistic", 5}, {"realistic", 2}}) {
-    const OffOn m = MeasureOffOn("pot", preset, seed, off);
+    const OffOn m = MeasureOffOn("pot", preset, seed, off, on);
     EXPECT_LT(m.over_on, 0.5 * m.over_off) << preset;
     EXPECT_GE(m.ids_on, m.ids_off) << preset;
   }

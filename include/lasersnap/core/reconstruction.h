@@ -167,6 +167,11 @@ struct SegmentOptions {
   // the line darker than this share of its sides (LinePeak::rim_valley), or along the line's
   // own course: a rim's shading crease. 0 = only the texture step.
   double max_kink_valley_ratio = 0.96;
+  // Beyond the paper: a line is cut where its row steps by this much, the lines fitted to 5
+  // columns either side (per 640 px) meeting that far apart: on one surface a line bends but
+  // does not jump; where it fades out, the chain can walk on into the next line's continuation
+  // (segments.cc, SplitAtSteps). 0 = off.
+  double min_row_step_px = 2.0;
   // Columns per step of the windows of those texture tests (1 at 640 px; scaled with the photo).
   int texture_window_px = 1;
   void Check() const;
