@@ -582,6 +582,26 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
   EXPECT_EQ(pieces_of_line_2(GroupIntoSegments(make(90.f, 120.f, true, true, 125), SegmentOptions{})).size(), 1u);
 }
 
+// One line's peaks over columns 40-159 of a 200 x 140 photo at rows row(x), x = u - 100, each
+// finished by dress(peak, x) (its texture levels).
+template <typename Row, typename Dress>
+LinePeaks OneLineOfPeaks(Row row, Dress dress) {
+  LinePeaks peaks;
+  peaks.image_size = cv::Size(200, 140);
+  peaks.columns.assign(200, {});
+  for (int u = 40; u < 160; ++u) {
+    LinePeak p;
+    p.u = u;
+    const float x = static_cast<float>(u - 100);
+    p.v = row(x);
+    p.intensity = 150.f;
+    p.width_px = 2.5f;
+    dress(p, x);
+    peaks.columns[u].push_back(p);
+  }
+  return peaks;
+}
+
 // A far surface's line emerging from behind a cheek's outer rim meets the cheek's line at the
 // same row and runs on, bending (measured on the realistic head, seed 6: slope 0.35 px per
 // column on the face, 0.05 on the cheek, texture 93 -> 121 across). Cut there; not where the
@@ -589,24 +609,16 @@ TEST(Segments, ALineRunningOnThroughARimIsCutThere) {
 TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
   auto make = [](float albedo_left, float albedo_right, bool sharp, float valley_at_bend = 1.f,
                  float course_valley = 1.f) {
-    LinePeaks peaks;
-    peaks.image_size = cv::Size(200, 140);
-    peaks.columns.assign(200, {});
-    for (int u = 40; u < 160; ++u) {
-      LinePeak p;
-      p.u = u;
-      // Sharp: slopes 0.35 and 0.05 meeting at u = 100. Smooth: the same change of slope
-      // spread over 60 columns (a parabola).
-      const float x = static_cast<float>(u - 100);
-      p.v = sharp ? 56.f + (x < 0 ? 0.35f * x : 0.05f * x) : 56.f + 0.2f * x - 0.0025f * x * x;
-      p.intensity = 150.f;
-      p.width_px = 2.5f;
-      p.albedo = u < 100 ? albedo_left : albedo_right;
-      // The texture along the line dips in a V 9 columns wide, deepest at the bend.
-      p.albedo *= 1.f - (1.f - course_valley) * std::max(0.f, 1.f - std::abs(x) / 4.f);
-      if (u == 101) p.rim_valley = valley_at_bend;  // the texture dips in the gap below
-      peaks.columns[u].push_back(p);
-    }
+    // Sharp: slopes 0.35 and 0.05 meeting at u = 100. Smooth: the same change of slope spread
+    // over 60 columns (a parabola).
+    LinePeaks peaks = OneLineOfPeaks(
+        [&](float x) { return sharp ? 56.f + (x < 0 ? 0.35f * x : 0.05f * x) : 56.f + 0.2f * x - 0.0025f * x * x; },
+        [&](LinePeak& p, float x) {
+          p.albedo = x < 0 ? albedo_left : albedo_right;
+          // The texture along the line dips in a V 9 columns wide, deepest at the bend.
+          p.albedo *= 1.f - (1.f - course_valley) * std::max(0.f, 1.f - std::abs(x) / 4.f);
+          if (p.u == 101) p.rim_valley = valley_at_bend;  // the texture dips in the gap below
+        });
     AddLitLines(peaks, 100.f, 6.f, 125.f);
     return peaks;
   };
@@ -657,21 +669,13 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
 // step, is no cut; nor is a step below the limit or with the cut off.
 TEST(Segments, ALineIsCutWhereItsRowSteps) {
   auto make = [](float step, bool bend) {
-    LinePeaks peaks;
-    peaks.image_size = cv::Size(200, 140);
-    peaks.columns.assign(200, {});
-    for (int u = 40; u < 160; ++u) {
-      LinePeak p;
-      p.u = u;
-      const float x = static_cast<float>(u - 100);
-      // The step: a transition peak halfway at u = 100, then `step` rows lower from u = 101.
-      p.v = 56.f + 0.05f * x + (u > 100 ? step : u == 100 ? 0.5f * step : 0.f);
-      if (bend) p.v = 56.f + (x < 0 ? 0.35f * x : 0.05f * x);
-      p.intensity = 150.f;
-      p.width_px = 2.5f;
-      peaks.columns[u].push_back(p);
-    }
-    return peaks;
+    return OneLineOfPeaks(
+        [&](float x) {
+          // The step: a peak halfway at u = 100, then `step` rows lower from u = 101.
+          if (bend) return 56.f + (x < 0 ? 0.35f * x : 0.05f * x);
+          return 56.f + 0.05f * x + (x > 0 ? step : x == 0 ? 0.5f * step : 0.f);
+        },
+        [](LinePeak&, float) {});
   };
   auto pieces = [](const LinePeaks& peaks, const SegmentOptions& o = SegmentOptions{}) {
     const std::vector<Segment> segs = GroupIntoSegments(peaks, o);
