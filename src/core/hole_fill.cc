@@ -15,7 +15,8 @@ namespace lasersnap {
 
 void HoleFillOptions::Check() const {
   if (!(max_gap_px > 0) || !(max_gap_px_when_lines_lost > 0) || !(max_gap_mm > 0) || !(max_depth_step_ratio > 0) ||
-      !(max_row_mismatch_px > 0) || min_end_run_samples < 1) {
+      !(max_row_mismatch_px > 0) || min_end_run_samples < 1 || !(min_texture_ratio >= 0 && min_texture_ratio < 1) ||
+      !(min_texture_ratio_when_lines_lost >= 0 && min_texture_ratio_when_lines_lost < 1)) {
     ThrowUsage("hole filling limits must be positive");
   }
 }
@@ -31,7 +32,7 @@ cv::Vec3d Hermite(const cv::Vec3d& p1, const cv::Vec3d& m1, const cv::Vec3d& p2,
 
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
                                 const HoleFillOptions& options, const std::vector<cv::Point2f>& unplaced_peaks,
-                                const std::vector<cv::Point2f>& occupied_peaks) {
+                                const std::vector<cv::Point2f>& occupied_peaks, const cv::Mat& texture_bgr) {
   options.Check();
   std::vector<Sample3D> filled;
   if (!options.enabled || samples.empty()) return filled;
@@ -52,6 +53,7 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
   std::vector<cv::Point3d> new_points;
   std::vector<int> new_ids;
   std::vector<std::pair<size_t, size_t>> gaps;  // ranges of new_points, one per bridged gap
+  std::vector<std::pair<const Sample3D*, const Sample3D*>> gap_ends;  // the samples either side
   // Samples consecutive along a line (at most 1.5 sampling steps apart) form a run.
   auto consecutive = [&](const Sample3D* x, const Sample3D* y) { return std::abs(y->pixel[0] - x->pixel[0]) <= 1.5 * step; };
   std::vector<int> run_before, run_after;  // run length ending at / starting at each sample
@@ -129,7 +131,10 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
         new_points.push_back(cv::Point3d(Hermite(pa, ma, pb, mb, t)));
         new_ids.push_back(id);
       }
-      if (new_points.size() > first) gaps.push_back({first, new_points.size()});
+      if (new_points.size() > first) {
+        gaps.push_back({first, new_points.size()});
+        gap_ends.push_back({&a, &b});
+      }
     }
   }
   const std::vector<cv::Point2d> pixels = ProjectToPixels(new_points, rig.camera);
@@ -140,6 +145,32 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
   // realistic head: 23 % of the filled samples were more than 4 mm off, bridging in front of
   // or behind the nose and lips.
   std::vector<char> keep(new_points.size(), 1);
+  // The texture along each bridge against its ends (the mean of the colour channels over 3x3
+  // pixels): where it dips, the bridge crosses something else, like a nose's dark underside.
+  if (options.min_texture_ratio > 0 && !texture_bgr.empty() && texture_bgr.type() == CV_8UC3) {
+    auto level_at = [&](double u, double v) {
+      const int c = std::clamp(static_cast<int>(std::lround(u)), 1, texture_bgr.cols - 2);
+      const int r = std::clamp(static_cast<int>(std::lround(v)), 1, texture_bgr.rows - 2);
+      int sum = 0;
+      for (int dr = -1; dr <= 1; ++dr) {
+        const cv::Vec3b* row = texture_bgr.ptr<cv::Vec3b>(r + dr);
+        for (int dc = -1; dc <= 1; ++dc) sum += row[c + dc][0] + row[c + dc][1] + row[c + dc][2];
+      }
+      return sum / 27.0;
+    };
+    for (size_t g = 0; g < gaps.size(); ++g) {
+      const auto [first, last] = gaps[g];
+      const Sample3D& a = *gap_ends[g].first;
+      const Sample3D& b = *gap_ends[g].second;
+      const double ends = std::min(level_at(a.pixel[0], a.pixel[1]), level_at(b.pixel[0], b.pixel[1]));
+      for (size_t i = first; i < last; ++i) {
+        if (level_at(pixels[i].x, pixels[i].y) < options.min_texture_ratio * ends) {
+          std::fill(keep.begin() + first, keep.begin() + last, 0);
+          break;
+        }
+      }
+    }
+  }
   if (options.require_free_place && !gaps.empty()) {
     // Measured samples by column bucket (the sampling step), and the median line spacing there.
     const int num_buckets = static_cast<int>(std::lround(rig.camera.image_width / static_cast<double>(step))) + 2;

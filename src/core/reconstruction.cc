@@ -290,12 +290,13 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     HoleFillOptions holes = options.holes;
     if (result.labelling.loses_lines) {
       holes.max_gap_px = std::min(holes.max_gap_px, holes.max_gap_px_when_lines_lost);
+      holes.min_texture_ratio = std::max(holes.min_texture_ratio, holes.min_texture_ratio_when_lines_lost);
       for (const Segment& s : result.segments) {
         if (s.line_id >= 0 || s.peaks.size() < static_cast<size_t>(options.labels.min_island_length_px)) continue;
         for (const LinePeak& p : s.peaks) occupied.emplace_back(static_cast<float>(p.u), p.v);
       }
     }
-    result.filled = FillHoles(result.cleanup.kept, rig, holes, unplaced, occupied);
+    result.filled = FillHoles(result.cleanup.kept, rig, holes, unplaced, occupied, texture_bgr);
   });
   ReportProgress(progress, 0.85, "mesh");
   timer.Run("mesh", [&] {

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 
+#include <opencv2/core.hpp>
+
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
@@ -125,6 +127,32 @@ TEST(HoleFill, ChecksTheCourseOfAShortRunAtAGapsEnd) {
   AddLine(samples, rig, 176, 182, 150.0, 5);  // 176-180
   AddLine(samples, rig, 200, 206, 158.0, 5);  // 200-204
   EXPECT_EQ(FillHoles(samples, rig, HoleFillOptions{}).size(), 17u);  // 160-174 and 182-198
+}
+
+TEST(HoleFill, LeavesAGapOpenWhereTheTextureAlongItDips) {
+  // Line 40 of the harsh head (seeds 14 and 23) was bridged 20 px straight under the nose's
+  // tip, whose own lines were lost: the texture photo is dark along that bridge (the nose's
+  // shadowed underside) and bright at its ends.
+  const Rig rig = MakePrototypeRig();
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 200, 150.0, 5);
+  AddLine(samples, rig, 240, 340, 150.0, 5);  // the 40 px gap of BridgesAGapAlongItsLine
+  cv::Mat texture(rig.camera.image_height, rig.camera.image_width, CV_8UC3, cv::Scalar(150, 160, 170));
+  HoleFillOptions check;
+  check.min_texture_ratio = 0.8;
+  EXPECT_EQ(FillHoles(samples, rig, check, {}, {}, texture).size(), 20u);  // even texture: bridged
+  cv::Mat shadowed = texture.clone();
+  shadowed(cv::Rect(210, 140, 12, 20)).setTo(cv::Scalar(90, 95, 100));  // 0.6 of the ends
+  EXPECT_TRUE(FillHoles(samples, rig, check, {}, {}, shadowed).empty());
+  cv::Mat faint = texture.clone();
+  faint(cv::Rect(210, 140, 12, 20)).setTo(cv::Scalar(130, 140, 150));  // 0.88 of the ends
+  EXPECT_EQ(FillHoles(samples, rig, check, {}, {}, faint).size(), 20u);
+  // Off, or without a texture photo: bridged.
+  EXPECT_EQ(FillHoles(samples, rig, HoleFillOptions{}, {}, {}, shadowed).size(), 20u);
+  EXPECT_EQ(FillHoles(samples, rig, check).size(), 20u);
+  HoleFillOptions bad;
+  bad.min_texture_ratio = 1.0;
+  EXPECT_THROW(FillHoles(samples, rig, bad), Error);
 }
 
 TEST(HoleFill, LeavesAGapOpenWhereANearerSurfaceHoldsOtherLines) {

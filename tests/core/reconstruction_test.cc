@@ -732,6 +732,18 @@ TEST(Reconstruction, ALineIsCutWhereItsChainStepsIntoTheNextLine) {
   EXPECT_GT(m.ids_on, m.ids_off + 0.01);
 }
 
+// Hole filling in a photo that loses lines: the harsh head's line 40 was bridged under the
+// nose's tip, whose own lines were lost, 15-18 mm behind it (noise seed 14: 1.16 %). The texture
+// photo is dark along that bridge: with bridges kept above 0.8 of their ends' texture, 0.88 %.
+// Over seeds 1-30 the harsh head's mean went 0.511 -> 0.461 % (29 seeds within 1 %).
+TEST(Reconstruction, AGapIsNotBridgedUnderANosesDarkUnderside) {
+  ReconstructionOptions off;
+  off.holes.min_texture_ratio_when_lines_lost = 0.0;
+  const OffOn m = MeasureOffOn("head", "harsh", 14, off);
+  EXPECT_GT(m.over_off, 0.01);
+  EXPECT_LE(m.over_on, 0.01);
+}
+
 // Labelling step 7: under a dim laser (and JPEG) the lines on the pot's dark band and the
 // tilted plane's dark squares drown in noise that the albedo normalisation lifts with them;
 // the peaks found there sit between two lines. Since they cast no votes (step 1, VotingPeaks)

@@ -415,6 +415,12 @@ struct HoleFillOptions {
   // Beyond the paper: a gap is bridged only where no other line's sample lies on the bridge or
   // on the wrong side of it (a nearer surface hid the line there; hole_fill.cc).
   bool require_free_place = true;
+  // Beyond the paper: a gap is bridged only where the texture photo along the bridge stays
+  // above this share of its level at both ends (0 = off). A bridge that runs through a dark
+  // valley crosses something else: the shadowed underside of a nose whose own lines are lost.
+  double min_texture_ratio = 0.0;
+  // ... in a photo that loses lines (Labelling::loses_lines, Reconstruct takes this one there).
+  double min_texture_ratio_when_lines_lost = 0.8;
   void Check() const;
 };
 
@@ -424,10 +430,12 @@ struct HoleFillOptions {
 // occupied_peaks: peaks of real lines whose ids are unknown (in a photo that loses lines, the
 // segments labelling dropped): a bridge that passes within half a spacing of them in a third of
 // its columns or more runs over seen lines, not a hole.
+// texture_bgr: the texture photo (for HoleFillOptions::min_texture_ratio; empty = no check).
 std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig& rig,
                                 const HoleFillOptions& options,
                                 const std::vector<cv::Point2f>& unplaced_peaks = {},
-                                const std::vector<cv::Point2f>& occupied_peaks = {});
+                                const std::vector<cv::Point2f>& occupied_peaks = {},
+                                const cv::Mat& texture_bgr = cv::Mat());
 
 // ---------------------------------------------------------------- mesh
 struct MeshOptions {
