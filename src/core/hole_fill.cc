@@ -52,8 +52,13 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
                                     [](const auto& a, const auto& b) { return a.second < b.second; })->first;
   std::vector<cv::Point3d> new_points;
   std::vector<int> new_ids;
-  std::vector<std::pair<size_t, size_t>> gaps;  // ranges of new_points, one per bridged gap
-  std::vector<std::pair<const Sample3D*, const Sample3D*>> gap_ends;  // the samples either side
+  // One per bridged gap: its range of new_points, and the samples either side.
+  struct Gap {
+    size_t first, last;
+    const Sample3D* a;
+    const Sample3D* b;
+  };
+  std::vector<Gap> gaps;
   // Samples consecutive along a line (at most 1.5 sampling steps apart) form a run.
   auto consecutive = [&](const Sample3D* x, const Sample3D* y) { return std::abs(y->pixel[0] - x->pixel[0]) <= 1.5 * step; };
   std::vector<int> run_before, run_after;  // run length ending at / starting at each sample
@@ -92,38 +97,28 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       // a pixel of centre noise times the gap over the baseline, on top of the tolerance.
       constexpr double kShortCourseNoisePx = 1.0;
       double row_mismatch = 0.0;  // beyond a short course's noise
-      {
-        size_t j = k >= kBaseline ? k - kBaseline : 0;
-        while (j < k && a.pixel[0] - pts[j]->pixel[0] > reach) ++j;
-        if (k - j < kBaseline) j = std::max(j, k + 1 - run_before[k]);  // a short course: its own run
-        const Sample3D& a0 = *pts[j];
-        const double d0 = a.pixel[0] - a0.pixel[0];
-        if (k - j + 1 >= kMinCourseSamples && d0 > 0) {
-          const double mismatch = std::abs(a.pixel[1] + (a.pixel[1] - a0.pixel[1]) * (du / d0) - b.pixel[1]);
-          if (k - j == kBaseline) {
-            ma = (pa - cv::Vec3d(a0.point_in_cam_mm)) * (du / d0);
-            row_mismatch = std::max(row_mismatch, mismatch);
-          } else {
-            row_mismatch = std::max(row_mismatch, mismatch - kShortCourseNoisePx * du / d0);
-          }
+      // Side dir (-1 before the gap, from a; +1 after it, from b): its course from the farthest
+      // of kBaseline samples within reach, or from its own run where it has fewer.
+      auto check_course = [&](int dir, const Sample3D& end, const Sample3D& other, cv::Vec3d* tangent) {
+        const size_t at = dir < 0 ? k : k + 1;
+        size_t n = std::min(kBaseline, dir < 0 ? at : pts.size() - 1 - at);
+        auto far = [&](size_t m) -> const Sample3D& { return *pts[dir < 0 ? at - m : at + m]; };
+        while (n > 0 && std::abs(far(n).pixel[0] - end.pixel[0]) > reach) --n;
+        if (n < kBaseline) n = std::min(n, static_cast<size_t>((dir < 0 ? run_before[k] : run_after[k + 1]) - 1));
+        const Sample3D& baseline_end = far(n);
+        const double d = std::abs(end.pixel[0] - baseline_end.pixel[0]);
+        if (n + 1 < kMinCourseSamples || !(d > 0)) return;
+        const double mismatch = std::abs(end.pixel[1] + (end.pixel[1] - baseline_end.pixel[1]) * (du / d) - other.pixel[1]);
+        if (n == kBaseline) {
+          // Per unit t over the gap, pointing from a to b.
+          *tangent = (cv::Vec3d(end.point_in_cam_mm) - cv::Vec3d(baseline_end.point_in_cam_mm)) * (-dir * du / d);
+          row_mismatch = std::max(row_mismatch, mismatch);
+        } else {
+          row_mismatch = std::max(row_mismatch, mismatch - kShortCourseNoisePx * du / d);
         }
-      }
-      {
-        size_t j = std::min(pts.size() - 1, k + 1 + kBaseline);
-        while (j > k + 1 && pts[j]->pixel[0] - b.pixel[0] > reach) --j;
-        if (j - (k + 1) < kBaseline) j = std::min(j, k + static_cast<size_t>(run_after[k + 1]));
-        const Sample3D& b1 = *pts[j];
-        const double d1 = b1.pixel[0] - b.pixel[0];
-        if (j - k >= kMinCourseSamples && d1 > 0) {
-          const double mismatch = std::abs(b.pixel[1] - (b1.pixel[1] - b.pixel[1]) * (du / d1) - a.pixel[1]);
-          if (j - (k + 1) == kBaseline) {
-            mb = (cv::Vec3d(b1.point_in_cam_mm) - pb) * (du / d1);
-            row_mismatch = std::max(row_mismatch, mismatch);
-          } else {
-            row_mismatch = std::max(row_mismatch, mismatch - kShortCourseNoisePx * du / d1);
-          }
-        }
-      }
+      };
+      check_course(-1, a, b, &ma);
+      check_course(+1, b, a, &mb);
       if (row_mismatch > options.max_row_mismatch_px + 0.04 * du) continue;
       const size_t first = new_points.size();
       for (double u = a.pixel[0] + step; u < b.pixel[0] - 0.5 * step; u += step) {
@@ -132,8 +127,7 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
         new_ids.push_back(id);
       }
       if (new_points.size() > first) {
-        gaps.push_back({first, new_points.size()});
-        gap_ends.push_back({&a, &b});
+        gaps.push_back({first, new_points.size(), &a, &b});
       }
     }
   }
@@ -158,11 +152,8 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       }
       return sum / 27.0;
     };
-    for (size_t g = 0; g < gaps.size(); ++g) {
-      const auto [first, last] = gaps[g];
-      const Sample3D& a = *gap_ends[g].first;
-      const Sample3D& b = *gap_ends[g].second;
-      const double ends = std::min(level_at(a.pixel[0], a.pixel[1]), level_at(b.pixel[0], b.pixel[1]));
+    for (const auto& [first, last, a, b] : gaps) {
+      const double ends = std::min(level_at(a->pixel[0], a->pixel[1]), level_at(b->pixel[0], b->pixel[1]));
       for (size_t i = first; i < last; ++i) {
         if (level_at(pixels[i].x, pixels[i].y) < options.min_texture_ratio * ends) {
           std::fill(keep.begin() + first, keep.begin() + last, 0);
@@ -202,7 +193,8 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       }
       return 3 * near >= last - first;
     };
-    for (const auto& [first, last] : gaps) {
+    for (const Gap& gap : gaps) {
+      const size_t first = gap.first, last = gap.last;
       // A line labelling could not place, running along the bridge within a spacing of it in a
       // third of its columns, is the gap's own line more likely than a hole: on the clean head
       // the lips' lines were dropped, and line 44 was bridged 44 px across the face 5 px above

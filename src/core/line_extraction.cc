@@ -519,14 +519,14 @@ std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_beg
     const double shifted = first + course_slope * k;
     const int r0 = static_cast<int>(std::floor(shifted));
     const float f = static_cast<float>(shifted - r0);
-    const size_t stride = s.step1();
+    const size_t row_step = s.step1();
     const float* col = s.ptr<float>() + uk;
     for (int i = 0; i < profile.rows; ++i) {
       const int r = r0 + i;
       if (r >= 0 && r + 1 < s.rows) {
-        out[i] += (1 - f) * col[r * stride] + f * col[(r + 1) * stride];
+        out[i] += (1 - f) * col[r * row_step] + f * col[(r + 1) * row_step];
       } else {  // past the image's top or bottom: its edge row
-        out[i] += col[std::clamp(r, 0, s.rows - 1) * stride];
+        out[i] += col[std::clamp(r, 0, s.rows - 1) * row_step];
       }
     }
   }

@@ -404,6 +404,33 @@ std::vector<Segment> SplitAtOcclusionJunctions(std::vector<Segment> segments, fl
   return SplitAtCuts(std::move(segments), cuts);
 }
 
+// Least-squares lines over runs of a segment's peaks, each in constant time: prefix sums of u,
+// v, u^2 and u v (u relative to the first peak's column).
+class PeakLineFits {
+ public:
+  explicit PeakLineFits(const std::vector<LinePeak>& p) : u0_(p.empty() ? 0 : p[0].u), sums_(p.size() + 1) {
+    sums_[0] = {0.0, 0.0, 0.0, 0.0};
+    for (size_t i = 0; i < p.size(); ++i) {
+      const double u = p[i].u - u0_, v = p[i].v;
+      sums_[i + 1] = {sums_[i][0] + u, sums_[i][1] + v, sums_[i][2] + u * u, sums_[i][3] + u * v};
+    }
+  }
+  // Slope of the line fitted to peaks [a, b), rows per column.
+  double Slope(int a, int b) const {
+    return SlopeFromSums(b - a, sums_[b][0] - sums_[a][0], sums_[b][1] - sums_[a][1], sums_[b][2] - sums_[a][2],
+                         sums_[b][3] - sums_[a][3]);
+  }
+  // Its row at column u.
+  double RowAt(int a, int b, int u) const {
+    const double m = b - a, su = sums_[b][0] - sums_[a][0], sv = sums_[b][1] - sums_[a][1];
+    return sv / m + Slope(a, b) * (u - u0_ - su / m);
+  }
+
+ private:
+  int u0_;
+  std::vector<std::array<double, 4>> sums_;
+};
+
 // Cuts a chain where its course bends (the slopes over 5w peaks before and after differ by
 // min_bend or more) and the texture under it, on a lit surface, steps by min_ratio across, or
 // dips within 3w peaks of the bend into a valley below the line (LinePeak::rim_valley at most
@@ -436,17 +463,8 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
     const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
     if (n < 2 * k) return;
-    // Prefix sums of u, v, u^2 and u v (u relative to the segment's first column): each
-    // window's least-squares slope in constant time.
-    std::vector<std::array<double, 4>> sums(n + 1, {0.0, 0.0, 0.0, 0.0});
-    for (int i = 0; i < n; ++i) {
-      const double u = p[i].u - p[0].u, v = p[i].v;
-      sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
-    }
-    auto slope = [&](int a, int b) {  // peaks [a, b), px per column
-      return static_cast<float>(SlopeFromSums(b - a, sums[b][0] - sums[a][0], sums[b][1] - sums[a][1],
-                                              sums[b][2] - sums[a][2], sums[b][3] - sums[a][3]));
-    };
+    const PeakLineFits fits(p);
+    auto slope = [&](int a, int b) { return static_cast<float>(fits.Slope(a, b)); };  // peaks [a, b)
     std::vector<int>& cuts = all_cuts[si];
     auto bend = [&](int i) { return std::abs(slope(i - k, i) - slope(i, i + k)); };
     for (int i = k; i + k <= n; ++i) {
@@ -505,17 +523,8 @@ std::vector<Segment> SplitAtSteps(std::vector<Segment> segments, double min_step
     const auto& p = segments[si].peaks;
     const int n = static_cast<int>(p.size());
     if (n < 2 * k + 1) return;
-    std::vector<std::array<double, 4>> sums(n + 1, {0.0, 0.0, 0.0, 0.0});
-    for (int i = 0; i < n; ++i) {
-      const double u = p[i].u - p[0].u, v = p[i].v;
-      sums[i + 1] = {sums[i][0] + u, sums[i][1] + v, sums[i][2] + u * u, sums[i][3] + u * v};
-    }
-    // The row of the line fitted to peaks [a, b) at peak i's column.
-    auto row_at = [&](int a, int b, int i) {
-      const double m = b - a, su = sums[b][0] - sums[a][0], sv = sums[b][1] - sums[a][1];
-      const double slope = SlopeFromSums(m, su, sv, sums[b][2] - sums[a][2], sums[b][3] - sums[a][3]);
-      return sv / m + slope * (p[i].u - p[0].u - su / m);
-    };
+    const PeakLineFits fits(p);
+    auto row_at = [&](int a, int b, int i) { return fits.RowAt(a, b, p[i].u); };  // peaks [a, b) at peak i
     auto step = [&](int i) { return std::abs(row_at(i - k, i, i) - row_at(i + 1, i + 1 + k, i)); };
     std::vector<int>& cuts = all_cuts[si];
     for (int i = k; i + k < n; ++i) {

@@ -115,9 +115,9 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
 std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end);
 // The same, with the profile averaged along a line's course (course_slope rows per column) over
 // the columns u - along_half_span .. u + along_half_span (at most five of them, evenly spread;
-// those inside the image): at a limb the line fades under the
-// speckle, which the average lowers by about the square root of the columns. Centres and widths
-// are those of the averaged profile; along_half_span 0 = the column alone.
+// those inside the image): at a limb the line fades under the speckle, which the average lowers
+// by about the square root of the columns. Centres and widths are those of the averaged profile;
+// along_half_span 0 = the column alone.
 std::vector<LinePeak> FaintCandidates(const LinePeaks& peaks, int u, int row_begin, int row_end, double course_slope,
                                       int along_half_span);
 
