@@ -602,30 +602,45 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   auto band_rows = [&](int band) {
     return cv::Range(band * laser_bgr.rows / num_prep_bands, (band + 1) * laser_bgr.rows / num_prep_bands);
   };
+  const int other1 = (ch + 1) % 3, other2 = (ch + 2) % 3;
+  const float inv_bright = 1.0f / bright, min_gain = static_cast<float>(options.min_albedo_fraction);
+  const float max_level = static_cast<float>(255.0 / options.min_albedo_fraction);
   cv::parallel_for_(cv::Range(0, num_prep_bands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       const cv::Range rows = band_rows(band);
-      std::vector<cv::Mat> planes;
-      cv::split(laser_bgr.rowRange(rows), planes);
-      cv::Mat laser = laser_n.rowRange(rows), other = other_n.rowRange(rows), other8;
-      planes[ch].convertTo(laser, CV_32F);
-      // The brighter of the two other channels: white light is bright there too, a laser is not.
-      cv::max(planes[(ch + 1) % 3], planes[(ch + 2) % 3], other8);
-      other8.convertTo(other, CV_32F);
+      // Albedo in the laser's colour from the texture photo, smoothed a little more than the
+      // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
+      constexpr int kAlbedoHalo = 2;  // rows the 5x5 blur reaches
+      cv::Mat albedo;
       if (normalize) {
-        // Albedo in the laser's colour from the texture photo, smoothed a little more than the
-        // line so its own noise does not print into the profile; scaled so bright surfaces stay ~1.
-        constexpr int kAlbedoHalo = 2;  // rows the 5x5 blur reaches
         const int a0 = std::max(0, rows.start - kAlbedoHalo), a1 = std::min(laser_bgr.rows, rows.end + kAlbedoHalo);
-        cv::Mat channel8, albedo, gain;
+        cv::Mat channel8;
         cv::extractChannel(texture_bgr.rowRange(a0, a1), channel8, ch);
         channel8.convertTo(albedo, CV_32F);
         cv::GaussianBlur(albedo, albedo, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
-        cv::max(albedo.rowRange(rows.start - a0, rows.end - a0) / bright, options.min_albedo_fraction, gain);
-        cv::divide(laser, gain, laser);
-        cv::divide(other, gain, other);
-        // Keep the 0-255 scale of the thresholds: gains only lift dark patches up to white.
-        cv::min(laser, 255.0 / options.min_albedo_fraction, laser);
+        albedo = albedo.rowRange(rows.start - a0, rows.end - a0);
+      }
+      // One pass per row (the channel split, conversions and divisions each took a pass over
+      // the band before): the laser channel and the brighter of the two others (white light is
+      // bright there too, a laser is not), divided by the albedo's gain. Gains only lift dark
+      // patches up to white, so the thresholds keep their 0-255 scale.
+      for (int r = rows.start; r < rows.end; ++r) {
+        const uchar* px = laser_bgr.ptr<uchar>(r);
+        float* laser = laser_n.ptr<float>(r);
+        float* other = other_n.ptr<float>(r);
+        if (!normalize) {
+          for (int u = 0; u < laser_bgr.cols; ++u) {
+            laser[u] = px[3 * u + ch];
+            other[u] = std::max(px[3 * u + other1], px[3 * u + other2]);
+          }
+          continue;
+        }
+        const float* a = albedo.ptr<float>(r - rows.start);
+        for (int u = 0; u < laser_bgr.cols; ++u) {
+          const float gain = std::max(a[u] * inv_bright, min_gain);
+          laser[u] = std::min(px[3 * u + ch] / gain, max_level);
+          other[u] = std::max(px[3 * u + other1], px[3 * u + other2]) / gain;
+        }
       }
     }
   });
