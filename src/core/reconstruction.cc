@@ -350,6 +350,7 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   o.tracking.min_clearance_px *= k;
   o.tracking.lookahead_px = scale_int(o.tracking.lookahead_px);
   o.tracking.along_half_span_px = scale_int(o.tracking.along_half_span_px);
+  o.tracking.max_passed_fragment_px = scale_int(o.tracking.max_passed_fragment_px);
   o.holes.max_gap_px *= k;
   o.holes.max_gap_px_when_lines_lost *= k;
   o.mesh.max_image_edge_px *= k;

@@ -671,17 +671,19 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
 void LineTrackingOptions::Check() const {
   if (!(max_offset_px > 0 && max_offset_px <= 8) || max_extension_px < 0 || max_extension_px > 4096 ||
       !(max_albedo_ratio == 0 || max_albedo_ratio > 1) || !(min_clearance_px >= 0 && min_clearance_px <= 64) ||
-      lookahead_px < 0 || lookahead_px > 256 || along_half_span_px < 0 || along_half_span_px > 32) {
+      lookahead_px < 0 || lookahead_px > 256 || along_half_span_px < 0 || along_half_span_px > 32 ||
+      max_passed_fragment_px < 0 || max_passed_fragment_px > 4096) {
     ThrowUsage("line tracking options: offset 0-8 px, extension 0-4096 px, albedo ratio 0 or above 1, "
-               "clearance 0-64 px, lookahead 0-256 px, span along the line 0-32 px");
+               "clearance 0-64 px, lookahead 0-256 px, span along the line 0-32 px, passed fragments 0-4096 px");
   }
 }
 
 namespace {
 // What occupies a column besides the faint candidates: the peaks of every segment (with the
-// segment's id, kUnlabelled for dropped ones), and every peak of the peak test (those of no
-// segment count for the clearance only).
+// segment's id, kUnlabelled for dropped ones, kFragment for dropped ones that tracking may
+// pass), and every peak of the peak test (those of no segment count for the clearance only).
 constexpr int kUnlabelled = -1;
+constexpr int kFragment = -2;
 struct Occupant {
   float v;
   int line_id;
@@ -693,12 +695,15 @@ struct Occupant {
 class Occupancy {
  public:
   static constexpr int kBandRows = 8;
-  Occupancy(const std::vector<Segment>& segments, const LinePeaks& peaks, int width, int height)
+  Occupancy(const std::vector<Segment>& segments, const LinePeaks& peaks, int width, int height, int max_fragment)
       : peaks_(peaks), bands_(height / kBandRows + 1), first_(static_cast<size_t>(width) * bands_ + 1, 0), added_(width) {
     auto each = [&](auto&& fn) {
       for (const Segment& s : segments) {
+        const int id = s.line_id >= 0 ? s.line_id
+                       : static_cast<int>(s.peaks.size()) < max_fragment ? kFragment
+                                                                         : kUnlabelled;
         for (const LinePeak& p : s.peaks) {
-          if (p.u >= 0 && p.u < width) fn(Cell(p.u, p.v), Occupant{p.v, s.line_id >= 0 ? s.line_id : kUnlabelled});
+          if (p.u >= 0 && p.u < width) fn(Cell(p.u, p.v), Occupant{p.v, id});
         }
       }
     };
@@ -720,12 +725,14 @@ class Occupancy {
       if (std::abs(o.v - v) < half_window) fn(o);
     }
   }
-  // Whether any peak lies in column u within half_window rows of v: a segment's, or one of no
-  // segment at least same_line_within rows off (closer, it is the tracked line's own peak,
-  // which the segments left out).
+  // Whether any peak lies in column u within half_window rows of v: a segment's (a passable
+  // fragment's at least same_line_within rows off), or one of no segment at least that far off
+  // (closer, it is the tracked line's own peak, which the segments left out).
   bool AnyNear(int u, float v, float half_window, float same_line_within) const {
     bool any = false;
-    ForEachNear(u, v, half_window, [&](const Occupant&) { any = true; });
+    ForEachNear(u, v, half_window, [&](const Occupant& o) {
+      if (!(o.line_id == kFragment && std::abs(o.v - v) < same_line_within)) any = true;
+    });
     if (any || u >= static_cast<int>(peaks_.columns.size())) return any;
     const auto& column = peaks_.columns[u];  // sorted by row
     for (auto it = std::lower_bound(column.begin(), column.end(), v - half_window,
@@ -759,7 +766,7 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
   options.Check();
   const int width = peaks.unsmoothed.cols;
   if (!options.enabled || peaks.unsmoothed.empty() || options.max_extension_px == 0) return 0;
-  Occupancy occupants(segments, peaks, width, peaks.unsmoothed.rows);
+  Occupancy occupants(segments, peaks, width, peaks.unsmoothed.rows, options.max_passed_fragment_px);
   std::vector<std::vector<float>> taken(width);  // rows of the candidates already tracked
   const float max_offset = static_cast<float>(options.max_offset_px);
   const float clearance = static_cast<float>(options.min_clearance_px);
@@ -824,6 +831,7 @@ size_t ExtendLabelledLines(std::vector<Segment>& segments, const LinePeaks& peak
           const float ahead = next.v + static_cast<float>(slope * d * dir);
           occupants.ForEachNear(ua, ahead, std::max(2 * max_offset, 2 * clearance), [&](const Occupant& o) {
             const float off = std::abs(o.v - ahead);
+            if (o.line_id == kFragment && off < max_offset) return;  // more of this line
             if ((o.line_id != seg.line_id && off < 2 * max_offset) ||
                 (o.line_id == seg.line_id && off >= 1.5f * max_offset && off < 2 * clearance)) {
               doubtful = true;

@@ -890,6 +890,38 @@ TEST(Segments, TrackingPassesTheLinesOwnPeaksThatNoSegmentHolds) {
   EXPECT_EQ(d.segments[0].peaks.back().u, 129);
 }
 
+TEST(Segments, TrackingFollowsALineThroughAFragmentTheLabellerLeftOut) {
+  // A short unlabelled fragment on the line's course is more of the line (a dim stretch the
+  // labeller could not place alone); one 2 px off is another line crowding it, and a long one
+  // another line meeting the course at a junction.
+  auto with_fragment = [](float offset_px, int length = 10) {
+    TrackingCase c = FadingLine(255, 0.f);
+    Segment fragment;  // line_id -1: left out by the labeller
+    for (int u = 130; u < 130 + length; ++u) {
+      LinePeak p{u, Course(u) + offset_px, 60.f, 3.f};
+      p.albedo = 120.f;
+      fragment.peaks.push_back(p);
+      c.peaks.columns[u].push_back(p);
+    }
+    c.segments.push_back(fragment);
+    return c;
+  };
+  for (const bool through : {true, false}) {
+    LineTrackingOptions options;
+    if (!through) options.max_passed_fragment_px = 0;
+    TrackingCase on_course = with_fragment(0.3f);
+    ExtendLabelledLines(on_course.segments, on_course.peaks, options, 4);
+    EXPECT_EQ(on_course.segments[0].peaks.back().u, through ? 100 + options.max_extension_px : 118) << through;
+    EXPECT_EQ(on_course.segments[2].line_id, -1);  // the fragment itself stays as it was
+    TrackingCase off_course = with_fragment(2.f);
+    ExtendLabelledLines(off_course.segments, off_course.peaks, options, 4);
+    EXPECT_LT(off_course.segments[0].peaks.back().u, 130) << through;
+    TrackingCase junction = with_fragment(0.3f, options.max_passed_fragment_px + 1);
+    ExtendLabelledLines(junction.segments, junction.peaks, options, 4);
+    EXPECT_EQ(junction.segments[0].peaks.back().u, 118) << through;
+  }
+}
+
 }  // namespace
 }  // namespace lasersnap
 

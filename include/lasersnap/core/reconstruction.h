@@ -203,6 +203,13 @@ struct LineTrackingOptions {
   // the realistic curved scenes at 640 px (seeds 1-30) coverage gains 0.5-1.0 points. 0 = the
   // column alone.
   int along_half_span_px = 2;
+  // Follow a line through the peaks of an unlabelled segment shorter than this many peaks that
+  // lie on its course (within max_offset_px of the candidate): a fragment the labeller left out,
+  // too short to place on its own, continues the line it lies on. Longer ones stop it as a
+  // junction: at an occlusion edge another line meets the course, unlabelled where the
+  // labelling was in doubt (the clean head's upper lip: a 100-px run of the line above).
+  // 0 = every unlabelled peak stops it.
+  int max_passed_fragment_px = 16;
   void Check() const;
 };
 // Appends faint candidates (FaintCandidates) to the ends of labelled segments; returns how
