@@ -624,22 +624,31 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
       // the band before): the laser channel and the brighter of the two others (white light is
       // bright there too, a laser is not), divided by the albedo's gain. Gains only lift dark
       // patches up to white, so the thresholds keep their 0-255 scale.
+      // The planes split first (OpenCV's vectorised split), so the loop reads contiguous bytes.
+      std::vector<cv::Mat> planes;
+      cv::split(laser_bgr.rowRange(rows), planes);
       for (int r = rows.start; r < rows.end; ++r) {
-        const uchar* px = laser_bgr.ptr<uchar>(r);
+        const uchar* own = planes[ch].ptr<uchar>(r - rows.start);
+        const uchar* o1 = planes[other1].ptr<uchar>(r - rows.start);
+        const uchar* o2 = planes[other2].ptr<uchar>(r - rows.start);
         float* laser = laser_n.ptr<float>(r);
         float* other = other_n.ptr<float>(r);
         if (!normalize) {
           for (int u = 0; u < laser_bgr.cols; ++u) {
-            laser[u] = px[3 * u + ch];
-            other[u] = std::max(px[3 * u + other1], px[3 * u + other2]);
+            laser[u] = own[u];
+            other[u] = std::max(o1[u], o2[u]);
           }
           continue;
         }
         const float* a = albedo.ptr<float>(r - rows.start);
-        for (int u = 0; u < laser_bgr.cols; ++u) {
-          const float gain = std::max(a[u] * inv_bright, min_gain);
-          laser[u] = std::min(px[3 * u + ch] / gain, max_level);
-          other[u] = std::max(px[3 * u + other1], px[3 * u + other2]) / gain;
+        // Local copies: the lambda's captures are references the stores might alias, and
+        // reloading them each pixel kept the loop from vectorising.
+        const float k_bright = inv_bright, k_min_gain = min_gain, k_max_level = max_level;
+        const int cols = laser_bgr.cols;
+        for (int u = 0; u < cols; ++u) {
+          const float gain = std::max(a[u] * k_bright, k_min_gain);
+          laser[u] = std::min(own[u] / gain, k_max_level);
+          other[u] = std::max(o1[u], o2[u]) / gain;
         }
       }
     }
