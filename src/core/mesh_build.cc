@@ -14,8 +14,12 @@ namespace lasersnap {
 
 void MeshOptions::Check() const {
   if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0) || !(max_edge_neighbour_lines_mm > 0) ||
-      !(max_depth_jump_ratio_neighbour_lines > 0) || !(max_image_edge_px >= 0)) {
-    ThrowUsage("mesh limits must be positive (the image edge limit may be 0: off)");
+      !(max_depth_jump_ratio_neighbour_lines > 0) || !(max_image_edge_px >= 0) || !(max_long_edge_mm >= 0) ||
+      !(min_long_face_cos >= 0 && min_long_face_cos <= 1) ||
+      !(max_unplaced_line_offset >= 0 && max_unplaced_line_offset <= 0.5) ||
+      !(min_long_face_angle_deg >= 0 && min_long_face_angle_deg <= 60)) {
+    ThrowUsage("mesh limits must be positive (the image edge and long edge limits may be 0: off); the long "
+               "faces' cosine in [0, 1], their smallest angle 0-60 degrees, their unplaced line offset in [0, 0.5]");
   }
 }
 
@@ -34,20 +38,97 @@ cv::Vec3b SampleBilinearRgb(const cv::Mat& bgr, double u, double v) {
 }  // namespace
 
 Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::Mat& texture_bgr,
-               const MeshOptions& options) {
+               const MeshOptions& options, const std::vector<cv::Point2f>& unplaced_peaks) {
   options.Check();
   std::vector<cv::Point2d> image_pts;
   image_pts.reserve(samples.size());
   for (const Sample3D& s : samples) image_pts.emplace_back(s.pixel[0], s.pixel[1]);
   const std::vector<cv::Vec3i> tris = image_pts.size() >= 3 ? Delaunay2D(image_pts) : std::vector<cv::Vec3i>{};
-  return BuildMeshFromTriangles(samples, tris, rig, texture_bgr, options);
+  return BuildMeshFromTriangles(samples, tris, rig, texture_bgr, options, unplaced_peaks);
 }
 
+namespace {
+// The smallest angle of an image triangle, degrees.
+double MinAngleDeg(const cv::Vec2f& a, const cv::Vec2f& b, const cv::Vec2f& c) {
+  auto angle_at = [](const cv::Vec2f& p, const cv::Vec2f& q, const cv::Vec2f& r) {
+    const cv::Vec2f d1 = q - p, d2 = r - p;
+    const double den = cv::norm(d1) * cv::norm(d2);
+    return den > 0 ? std::acos(std::clamp(d1.dot(d2) / den, -1.0, 1.0)) * 180.0 / CV_PI : 0.0;
+  };
+  return std::min({angle_at(a, b, c), angle_at(b, c, a), angle_at(c, a, b)});
+}
+
+// The peaks of the segments labelling dropped, by column (a counting sort).
+struct PeaksByColumn {
+  std::vector<int> first;  // column u holds rows[first[u] .. first[u + 1])
+  std::vector<float> rows;
+  explicit PeaksByColumn(const std::vector<cv::Point2f>& peaks) {
+    int width = 0;
+    for (const cv::Point2f& p : peaks) width = std::max(width, static_cast<int>(p.x) + 1);
+    first.assign(static_cast<size_t>(width) + 1, 0);
+    for (const cv::Point2f& p : peaks) {
+      if (p.x >= 0) ++first[static_cast<int>(p.x) + 1];
+    }
+    for (size_t u = 1; u < first.size(); ++u) first[u] += first[u - 1];
+    rows.resize(first.back());
+    std::vector<int> next(first.begin(), first.end() - 1);
+    for (const cv::Point2f& p : peaks) {
+      if (p.x >= 0) rows[next[static_cast<int>(p.x)]++] = p.y;
+    }
+  }
+  int width() const { return static_cast<int>(first.size()) - 1; }
+};
+
+// Whether the dropped lines' peaks inside the image triangle of samples a, b, c agree with the
+// face: each, put on the face's plane (its pixel's ray met with the plane), lies within
+// max_offset of a line spacing of some laser plane. Pinhole rays: the peaks lie inside the
+// face, a few pixels from its vertices, and share their distortion.
+bool AgreesWithUnplacedLines(const PeaksByColumn& unplaced, const Sample3D& a, const Sample3D& b, const Sample3D& c,
+                             const Rig& rig, double max_offset) {
+  const std::vector<double>& angles = rig.raster->elevation_angles_deg;
+  const cv::Vec2f pa = a.pixel, pb = b.pixel, pc = c.pixel;
+  const int u0 = std::max(0, static_cast<int>(std::ceil(std::min({pa[0], pb[0], pc[0]}))));
+  const int u1 = std::min(unplaced.width() - 1, static_cast<int>(std::floor(std::max({pa[0], pb[0], pc[0]}))));
+  const float v0 = std::min({pa[1], pb[1], pc[1]}), v1 = std::max({pa[1], pb[1], pc[1]});
+  auto side = [](const cv::Vec2f& p, const cv::Vec2f& q, float x, float y) {
+    return (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0]);
+  };
+  const cv::Vec3d pa3(a.point_in_cam_mm), normal = cv::Vec3d(b.point_in_cam_mm - a.point_in_cam_mm)
+                                                        .cross(cv::Vec3d(c.point_in_cam_mm - a.point_in_cam_mm));
+  const double fx = rig.camera.fx(), fy = rig.camera.fy(), cx = rig.camera.cx(), cy = rig.camera.cy();
+  for (int u = u0; u <= u1; ++u) {
+    for (int i = unplaced.first[u]; i < unplaced.first[u + 1]; ++i) {
+      const float x = static_cast<float>(u), y = unplaced.rows[i];
+      if (y < v0 || y > v1) continue;
+      const float s0 = side(pa, pb, x, y), s1 = side(pb, pc, x, y), s2 = side(pc, pa, x, y);
+      if (!((s0 >= 0 && s1 >= 0 && s2 >= 0) || (s0 <= 0 && s1 <= 0 && s2 <= 0))) continue;
+      const cv::Vec3d ray((u - cx) / fx, (y - cy) / fy, 1.0);
+      const double den = normal.dot(ray);
+      if (std::abs(den) < 1e-12) return false;
+      const cv::Vec3d point = ray * (normal.dot(pa3) / den);
+      // The point's place among the planes, in line spacings (the angles run one way).
+      const double theta = ElevationOfPointRad(point, rig.raster->baseline_d_mm, rig.raster->offset_a_mm) * 180.0 / CV_PI;
+      double best = 1e9;
+      for (size_t k = 0; k + 1 < angles.size(); ++k) {
+        const double lo = std::min(angles[k], angles[k + 1]), hi = std::max(angles[k], angles[k + 1]);
+        if (theta < lo || theta > hi || hi <= lo) continue;
+        const double f = (theta - lo) / (hi - lo);
+        best = std::min(f, 1.0 - f);
+      }
+      if (best > max_offset) return false;
+    }
+  }
+  return true;
+}
+}  // namespace
+
 Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vector<cv::Vec3i>& tris,
-                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options) {
+                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options,
+                            const std::vector<cv::Point2f>& unplaced_peaks) {
   options.Check();
   Mesh mesh;
 
+  const PeaksByColumn unplaced(unplaced_peaks);
   std::vector<int> remap(samples.size(), -1);
   auto vertex = [&](int i) {
     if (remap[i] < 0) {
@@ -67,8 +148,21 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
     const double max_jump = neighbours ? options.max_depth_jump_ratio_neighbour_lines : options.max_depth_jump_ratio;
     bool ok = true;
     const double z_mean = (a[2] + b[2] + c[2]) / 3.0;
+    // Across lost lines (ids two or more apart), edges up to max_long_edge_mm, judged below.
+    const double max_any = neighbours || !rig.raster ? max_edge : std::max(max_edge, options.max_long_edge_mm);
+    bool long_edge = false;
     for (int k = 0; k < 3 && ok; ++k) {
-      if (e[k].dot(e[k]) > max_edge * max_edge || std::abs(e[k][2]) > max_jump * z_mean) ok = false;
+      const double length_sq = e[k].dot(e[k]);
+      if (length_sq > max_any * max_any || std::abs(e[k][2]) > max_jump * z_mean) ok = false;
+      long_edge = long_edge || length_sq > max_edge * max_edge;
+    }
+    if (ok && long_edge) {
+      const cv::Vec3f normal = e[0].cross(c - a), ray = a + b + c;
+      const double cosine = std::abs(normal.dot(ray)) / (cv::norm(normal) * cv::norm(ray) + 1e-12);
+      ok = cosine >= options.min_long_face_cos &&
+           MinAngleDeg(samples[t[0]].pixel, samples[t[1]].pixel, samples[t[2]].pixel) >= options.min_long_face_angle_deg &&
+           AgreesWithUnplacedLines(unplaced, samples[t[0]], samples[t[1]], samples[t[2]], rig,
+                                   options.max_unplaced_line_offset);
     }
     if (options.max_image_edge_px > 0) {
       const float max_edge_sq = static_cast<float>(options.max_image_edge_px * options.max_image_edge_px);

@@ -315,7 +315,20 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     if (result.labelling.loses_lines && mesh.max_image_edge_px == 0) {
       mesh.max_image_edge_px = options.holes.max_gap_px;
     }
-    result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, mesh);
+    // Faces across lost lines must agree with the lines labelling dropped. Not in a photo that
+    // loses lines, where a gap of several lines is as likely lines lost as a hole and the ids at
+    // its ends are the least sure (harsh head, 640 px, seeds 1-30: faces > 4 mm off the true
+    // surface 0.74 -> 1.28 % of the area with them, for 2 points of right surface).
+    std::vector<cv::Point2f> dropped;
+    if (result.labelling.loses_lines) {
+      mesh.max_long_edge_mm = 0.0;
+    } else if (mesh.max_long_edge_mm > 0) {
+      for (const Segment& s : result.segments) {
+        if (s.line_id >= 0) continue;
+        for (const LinePeak& p : s.peaks) dropped.emplace_back(static_cast<float>(p.u), p.v);
+      }
+    }
+    result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, mesh, dropped);
   });
   ReportProgress(progress, 1.0, "done");
 }

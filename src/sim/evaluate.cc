@@ -258,7 +258,10 @@ double TrueLineCoverage(const RasterShot& shot, const Scene& scene, double min_s
     samples.push_back(s);
   }
   if (samples.size() < 3) return 0.0;
-  return MeshCoverage(BuildMesh(samples, shot.rig, cv::Mat(), MeshOptions{}), shot, shot.rig);
+  // The mesh limits this bound was first measured with: no faces across lost lines.
+  MeshOptions mesh;
+  mesh.max_long_edge_mm = 0.0;
+  return MeshCoverage(BuildMesh(samples, shot.rig, cv::Mat(), mesh), shot, shot.rig);
 }
 
 }  // namespace lasersnap::sim

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
@@ -269,6 +271,75 @@ TEST(HoleFill, TheMeshDoesNotSpanAGapFillingWouldNotBridge) {
   EXPECT_GT(faces_in_gap(240, 60.0), 0);
   MeshOptions bad;
   bad.max_image_edge_px = -1;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
+// Beyond the paper: faces across lost lines. Lines 10-18 on a flat wall at 450 mm, each at the
+// row where its laser plane meets the wall, with lines 12-15 lost over columns 186-214: faces
+// from line 11 to line 16 cover the hole (5 spacings, 17 mm: longer than max_edge_mm), unless
+// the long faces are off or a line labelling dropped runs inside at a row no plane meets the
+// wall at (another surface: the lips under a face across the mouth). A dropped piece of line
+// 13 at its own row agrees with the face.
+TEST(HoleFill, TheMeshSpansLostLinesWhereTheLinesSeenAgree) {
+  const Rig rig = MakePrototypeRig();
+  const RasterParams& raster = *rig.raster;
+  const double fx = rig.camera.fx(), fy = rig.camera.fy(), cx = rig.camera.cx(), cy = rig.camera.cy();
+  const double z = 450.0;
+  auto row_of = [&](double id) {  // fractional ids: between the planes' rows, linearly
+    const int i = static_cast<int>(std::floor(id));
+    const double t = id - i;
+    auto row = [&](int k) {
+      return cy + fy * RasterRowOnWallNormalized(raster.elevation_angles_deg[k] * CV_PI / 180.0, z,
+                                                 raster.baseline_d_mm, raster.offset_a_mm);
+    };
+    return (1 - t) * row(i) + t * row(i + 1);
+  };
+  std::vector<Sample3D> samples;
+  for (int id = 10; id <= 18; ++id) {
+    for (int u = 100; u < 300; u += 2) {
+      if (id >= 12 && id <= 15 && u >= 186 && u < 214) continue;
+      const double v = row_of(id);
+      Sample3D s;
+      s.point_in_cam_mm = cv::Vec3f(static_cast<float>((u - cx) / fx * z), static_cast<float>((v - cy) / fy * z),
+                                    static_cast<float>(z));
+      s.pixel = cv::Vec2f(static_cast<float>(u), static_cast<float>(v));
+      s.line_id = id;
+      samples.push_back(s);
+    }
+  }
+  ASSERT_GT(row_of(13) - row_of(12), 4.0);  // lines resolved in the photo
+  const double hole_top = row_of(11), hole_bottom = row_of(16);
+  // Share of the hole's pixels (columns 188-211, rows between lines 11 and 16) the faces cover.
+  auto hole_covered = [&](const MeshOptions& options, const std::vector<cv::Point2f>& unplaced) {
+    const Mesh mesh = BuildMesh(samples, rig, cv::Mat(), options, unplaced);
+    const std::vector<cv::Point3d> vertices(mesh.vertices_mm.begin(), mesh.vertices_mm.end());
+    const std::vector<cv::Point2d> px = ProjectToPixels(vertices, rig.camera);
+    cv::Mat covered = cv::Mat::zeros(rig.camera.image_height, rig.camera.image_width, CV_8U);
+    for (const cv::Vec3i& f : mesh.faces) {
+      cv::Point poly[3];
+      for (int k = 0; k < 3; ++k) poly[k] = cv::Point(static_cast<int>(std::lround(px[f[k]].x * 256)), static_cast<int>(std::lround(px[f[k]].y * 256)));
+      cv::fillConvexPoly(covered, poly, 3, cv::Scalar(255), cv::LINE_8, 8);
+    }
+    const cv::Rect hole(188, static_cast<int>(std::ceil(hole_top)) + 1, 24,
+                        static_cast<int>(std::floor(hole_bottom) - std::ceil(hole_top)) - 1);
+    return static_cast<double>(cv::countNonZero(covered(hole))) / hole.area();
+  };
+  auto dropped_line_at = [&](double id) {
+    std::vector<cv::Point2f> peaks;
+    for (int u = 190; u < 210; ++u) peaks.emplace_back(static_cast<float>(u), static_cast<float>(row_of(id)));
+    return peaks;
+  };
+  const MeshOptions defaults;
+  MeshOptions off;
+  off.max_long_edge_mm = 0;
+  const double off_share = hole_covered(off, {}), on_share = hole_covered(defaults, {});
+  // Measured: 0.42 off, 1.0 on, 1.0 with line 13's piece, 0.66 with the piece between planes.
+  EXPECT_LT(off_share, 0.6);
+  EXPECT_GT(on_share, 0.98);
+  EXPECT_GT(hole_covered(defaults, dropped_line_at(13.0)), 0.98);
+  EXPECT_LT(hole_covered(defaults, dropped_line_at(13.5)), 0.8);
+  MeshOptions bad;
+  bad.max_unplaced_line_offset = 0.6;
   EXPECT_THROW(bad.Check(), Error);
 }
 

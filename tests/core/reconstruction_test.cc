@@ -81,7 +81,8 @@ sim::RasterShot RenderShot(const sim::Scene& scene, const std::string& preset, u
 Metrics Measure(const std::string& scene_name, const std::string& preset, bool fill_holes = true,
                 std::vector<double> distortion = {}, bool surface_check = true,
                 double dark_patch_albedo_ratio = LabelOptions{}.dark_patch_albedo_ratio,
-                double consensus_lost_line_share = LabelOptions{}.consensus_lost_line_share) {
+                double consensus_lost_line_share = LabelOptions{}.consensus_lost_line_share,
+                double max_long_edge_mm = MeshOptions{}.max_long_edge_mm) {
   const auto scene = sim::MakeScene(scene_name);
   sim::ImagingOptions imaging = sim::ImagingPreset(preset);
   imaging.supersample = 3;
@@ -92,6 +93,7 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
   options.labels.check_surface_continuity = surface_check;
   options.labels.dark_patch_albedo_ratio = dark_patch_albedo_ratio;
   options.labels.consensus_lost_line_share = consensus_lost_line_share;
+  options.mesh.max_long_edge_mm = max_long_edge_mm;
   const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, options);
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   Metrics m;
@@ -856,11 +858,20 @@ TEST(Reconstruction, RerunningTheLaterStagesGivesTheSameMesh) {
 
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
-  // bridges (measured: 90.7 % covered open, 95.6 % filled).
-  const Metrics open = Measure("tilted-plane", "harsh", false);
-  const Metrics filled = Measure("tilted-plane", "harsh", true);
+  // bridges without its faces across lost lines (measured: 90.7 % covered open, 95.6 % filled);
+  // with them the open mesh spans the squares too (96.5 %), and filling keeps that.
+  const LabelOptions labels;
+  const Metrics open = Measure("tilted-plane", "harsh", false, {}, true, labels.dark_patch_albedo_ratio,
+                               labels.consensus_lost_line_share, 0.0);
+  const Metrics filled = Measure("tilted-plane", "harsh", true, {}, true, labels.dark_patch_albedo_ratio,
+                                 labels.consensus_lost_line_share, 0.0);
   EXPECT_GT(filled.coverage, open.coverage + 0.02);
   EXPECT_GT(filled.vertices, open.vertices);
+  const Metrics open_long = Measure("tilted-plane", "harsh", false);
+  const Metrics filled_long = Measure("tilted-plane", "harsh", true);
+  EXPECT_GT(open_long.coverage, open.coverage + 0.02);
+  EXPECT_GE(filled_long.coverage, open_long.coverage - 0.002);
+  EXPECT_GT(filled_long.vertices, open_long.vertices);
 }
 
 TEST(Reconstruction, NoLinesIsNothingToReconstruct) {

@@ -453,6 +453,25 @@ struct MeshOptions {
   // in depth, while an occlusion edge shifts lines by two or more spacings and stays excluded.
   double max_edge_neighbour_lines_mm = 30.0;
   double max_depth_jump_ratio_neighbour_lines = 0.1;
+  // Beyond the paper: faces across lines two or more ids apart (lines lost between them, too
+  // dim on a dark band or a flank) may have edges up to max_long_edge_mm (0 = off) where
+  //  - they face the camera: the cosine between the face's normal and the viewing ray is at
+  //    least min_long_face_cos (a face across an occlusion edge, the nose's, is seen edge-on);
+  //  - they are no sliver in the image: the smallest angle is at least min_long_face_angle_deg
+  //    (chords along a limb's contour: the pot's neck, where the surface curves away);
+  //  - they agree with the lines labelling dropped inside them (unplaced_peaks below): each such
+  //    peak, put on the face, lies within max_unplaced_line_offset of a line spacing of a laser
+  //    plane, the lost line seen in part. The lines of another surface do not: the clean head's
+  //    lips, dropped, under faces across the mouth (0.4 let some through).
+  // Realistic, 640 px, seeds 1-30: coverage pot 92.43 -> 93.16 %, head 91.11 -> 91.29 %, ball
+  // 89.51 -> 89.69 %; faces > 4 mm off the true surface 0.079 -> 0.107 % of the area (pot),
+  // 0.459 -> 0.480 % (head), 0.029 -> 0.031 % (ball). 1280 px: the pot +0.4-0.6 points, harsh
+  // +0.8-1.7. Without the angle test the pot gained 1.4 points at seeds 1-2 with 2-3 times the
+  // faces off (0.10 -> 0.27 %). Reconstruct turns them off in a photo that loses lines.
+  double max_long_edge_mm = 25.0;
+  double min_long_face_cos = 0.3;
+  double min_long_face_angle_deg = 10.0;
+  double max_unplaced_line_offset = 0.3;
   // No face has an image edge longer than this (pixels at 640 px, scaled with the photo; 0 =
   // off). In a photo that loses lines (Labelling::loses_lines) Reconstruct sets it to the
   // longest gap hole filling bridges (HoleFillOptions::max_gap_px): a longer face lies across a
@@ -465,12 +484,15 @@ struct MeshOptions {
 // counter-clockwise as seen from the camera; texture coordinates from projecting each vertex
 // into the texture photo with the rig's intrinsics and distortion (SPEC section 5).
 Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::Mat& texture_bgr,
-               const MeshOptions& options);
+               const MeshOptions& options, const std::vector<cv::Point2f>& unplaced_peaks = {});
 
 // The same from a given triangulation of the samples' image positions (index triples into
 // samples; samples no triangle uses are left out): Reconstruct builds it alongside the cleanup.
+// unplaced_peaks: pixels (u, v) of the peaks of the segments labelling dropped (empty: none
+// known; faces across lost lines are then judged by their shape alone).
 Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vector<cv::Vec3i>& image_triangles,
-                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options);
+                            const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options,
+                            const std::vector<cv::Point2f>& unplaced_peaks = {});
 
 // ---------------------------------------------------------------- the whole
 struct ReconstructionOptions {
