@@ -2,10 +2,14 @@
 // virtual-rig photos of the head (realistic imaging), next to the time OpenCV takes to decode
 // the same JPEG pair. Issue 3's goal: the whole (without decoding) under 3x the decode time.
 // Run: build/tests/bench/reconstruction_bench --benchmark_repetitions=5
+// BM_Whole and BM_WholeSerialLoops report cpu_ms, the CPU time per reconstruction.
+#include <sys/resource.h>
+
 #include <map>
 #include <memory>
 
 #include <benchmark/benchmark.h>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "lasersnap/core/reconstruction.h"
@@ -52,10 +56,33 @@ void BM_DecodeJpegPair(benchmark::State& state) {
   }
 }
 
+double ProcessCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// cpu_ms: the process's CPU time per reconstruction, all threads (OpenCV's parallel loops'
+// idle workers spin, so it overstates the work; BM_WholeSerialLoops measures the work).
 void BM_Whole(benchmark::State& state) {
   const Fixture& f = Get(static_cast<int>(state.range(0)));
+  const double cpu0 = ProcessCpuSeconds();
   for (auto _ : state) benchmark::DoNotOptimize(Reconstruct(f.laser, f.texture, f.rig, ReconstructionOptions{}));
+  state.counters["cpu_ms"] = 1e3 * (ProcessCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
   state.counters["vertices"] = static_cast<double>(f.result.mesh.NumVertices());
+}
+
+// The whole with OpenCV's parallel loops run on the calling thread (the CGAL triangulation
+// still runs on its own thread): its cpu_ms is the work itself, and half of it the least the
+// whole can take on two cores.
+void BM_WholeSerialLoops(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(0);
+  const double cpu0 = ProcessCpuSeconds();
+  for (auto _ : state) benchmark::DoNotOptimize(Reconstruct(f.laser, f.texture, f.rig, ReconstructionOptions{}));
+  state.counters["cpu_ms"] = 1e3 * (ProcessCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
+  cv::setNumThreads(threads);
 }
 
 void BM_ExtractLines(benchmark::State& state) {
@@ -114,6 +141,7 @@ void BM_BuildMesh(benchmark::State& state) {
 #define LASERSNAP_SIZES ->Arg(640)->Arg(1280)->Arg(1600)->Unit(benchmark::kMillisecond)->UseRealTime()
 BENCHMARK(BM_DecodeJpegPair) LASERSNAP_SIZES;
 BENCHMARK(BM_Whole) LASERSNAP_SIZES;
+BENCHMARK(BM_WholeSerialLoops) LASERSNAP_SIZES;
 BENCHMARK(BM_ExtractLines) LASERSNAP_SIZES;
 BENCHMARK(BM_Segments) LASERSNAP_SIZES;
 BENCHMARK(BM_Label) LASERSNAP_SIZES;
