@@ -63,17 +63,21 @@ struct PeaksByColumn {
   std::vector<int> first;  // column u holds rows[first[u] .. first[u + 1])
   std::vector<float> rows;
   explicit PeaksByColumn(const std::vector<cv::Point2f>& peaks) {
+    // Columns of an image (at most 1e5 px wide); anything else is left out.
+    auto usable = [](const cv::Point2f& p) { return p.x >= 0 && p.x < 1e5f && std::isfinite(p.y); };
     int width = 0;
-    for (const cv::Point2f& p : peaks) width = std::max(width, static_cast<int>(p.x) + 1);
+    for (const cv::Point2f& p : peaks) {
+      if (usable(p)) width = std::max(width, static_cast<int>(p.x) + 1);
+    }
     first.assign(static_cast<size_t>(width) + 1, 0);
     for (const cv::Point2f& p : peaks) {
-      if (p.x >= 0) ++first[static_cast<int>(p.x) + 1];
+      if (usable(p)) ++first[static_cast<int>(p.x) + 1];
     }
     for (size_t u = 1; u < first.size(); ++u) first[u] += first[u - 1];
     rows.resize(first.back());
     std::vector<int> next(first.begin(), first.end() - 1);
     for (const cv::Point2f& p : peaks) {
-      if (p.x >= 0) rows[next[static_cast<int>(p.x)]++] = p.y;
+      if (usable(p)) rows[next[static_cast<int>(p.x)]++] = p.y;
     }
   }
   int width() const { return static_cast<int>(first.size()) - 1; }

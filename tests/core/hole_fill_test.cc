@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -338,6 +339,9 @@ TEST(HoleFill, TheMeshSpansLostLinesWhereTheLinesSeenAgree) {
   EXPECT_GT(on_share, 0.98);
   EXPECT_GT(hole_covered(defaults, dropped_line_at(13.0)), 0.98);
   EXPECT_LT(hole_covered(defaults, dropped_line_at(13.5)), 0.8);
+  // Points that are no pixel are left out.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(hole_covered(defaults, {{nan, 130.f}, {-3.f, 130.f}, {1e9f, 130.f}, {200.f, nan}}), on_share);
   MeshOptions bad;
   bad.max_unplaced_line_offset = 0.6;
   EXPECT_THROW(bad.Check(), Error);
