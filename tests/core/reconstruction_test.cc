@@ -142,9 +142,9 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       // realistic: RMS <= 0.4 mm, > 4 mm <= 0.2 %, coverage >= 97 %, ids >= 99.5 %
       {"plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
       {"tilted-plane/realistic", {0.4, 0.002, 0.97, 0.995, 0.001, true}},
-      {"sphere/realistic", {0.4, 0.002, 0.88, 0.995, 0.001, false}},
-      {"pot/realistic", {0.4, 0.002, 0.92, 0.995, 0.002, false}},
-      {"head/realistic", {0.4, 0.002, 0.90, 0.995, 0.006, false}},  // short on coverage only
+      {"sphere/realistic", {0.4, 0.002, 0.90, 0.995, 0.001, false}},
+      {"pot/realistic", {0.4, 0.002, 0.93, 0.995, 0.002, false}},
+      {"head/realistic", {0.4, 0.002, 0.91, 0.995, 0.006, false}},  // short on coverage only
       // harsh: wrong-id vertices <= 1 %
       {"plane/harsh", {1.0, 0.01, 0.95, 0.99, 0.001, true}},
       {"tilted-plane/harsh", {1.0, 0.01, 0.94, 0.99, 0.002, true}},
