@@ -319,8 +319,9 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     // loses lines, where a gap of several lines is as likely lines lost as a hole and the ids at
     // its ends are the least sure (harsh head, 640 px, seeds 1-30: faces > 4 mm off the true
     // surface 0.74 -> 1.28 % of the area with them, for 2 points of right surface).
+    // Nor with hole filling off: those faces bridge holes too, and the user asked to keep them.
     std::vector<cv::Point2f> dropped;
-    if (result.labelling.loses_lines) {
+    if (result.labelling.loses_lines || !options.holes.enabled) {
       mesh.max_long_edge_mm = 0.0;
     } else if (mesh.max_long_edge_mm > 0) {
       for (const Segment& s : result.segments) {

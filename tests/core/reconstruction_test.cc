@@ -859,19 +859,19 @@ TEST(Reconstruction, RerunningTheLaterStagesGivesTheSameMesh) {
 TEST(Reconstruction, HoleFillingRaisesCoverageAndCanBeTurnedOff) {
   // The tilted plane's dark squares leave gaps in the dim harsh lines longer than the mesh
   // bridges without its faces across lost lines (measured: 90.7 % covered open, 95.6 % filled);
-  // with them the open mesh spans the squares too (96.5 %), and filling keeps that.
+  // with them the mesh spans the squares too (96.5 %). Turning hole filling off turns those
+  // faces off as well: they bridge holes too.
   const LabelOptions labels;
-  const Metrics open = Measure("tilted-plane", "harsh", false, {}, true, labels.dark_patch_albedo_ratio,
-                               labels.consensus_lost_line_share, 0.0);
-  const Metrics filled = Measure("tilted-plane", "harsh", true, {}, true, labels.dark_patch_albedo_ratio,
-                                 labels.consensus_lost_line_share, 0.0);
-  EXPECT_GT(filled.coverage, open.coverage + 0.02);
-  EXPECT_GT(filled.vertices, open.vertices);
-  const Metrics open_long = Measure("tilted-plane", "harsh", false);
-  const Metrics filled_long = Measure("tilted-plane", "harsh", true);
-  EXPECT_GT(open_long.coverage, open.coverage + 0.02);
-  EXPECT_GE(filled_long.coverage, open_long.coverage - 0.002);
-  EXPECT_GT(filled_long.vertices, open_long.vertices);
+  const Metrics open = Measure("tilted-plane", "harsh", false);
+  const Metrics filled_along_lines = Measure("tilted-plane", "harsh", true, {}, true, labels.dark_patch_albedo_ratio,
+                                             labels.consensus_lost_line_share, 0.0);
+  const Metrics filled = Measure("tilted-plane", "harsh", true);
+  EXPECT_GT(filled_along_lines.coverage, open.coverage + 0.02);
+  EXPECT_GT(filled_along_lines.vertices, open.vertices);
+  EXPECT_GT(filled.coverage, filled_along_lines.coverage + 0.005);
+  const Metrics open_with_long_faces = Measure("tilted-plane", "harsh", false, {}, true, labels.dark_patch_albedo_ratio,
+                                               labels.consensus_lost_line_share, 25.0);
+  EXPECT_EQ(open_with_long_faces.coverage, open.coverage);  // ignored with filling off
 }
 
 TEST(Reconstruction, NoLinesIsNothingToReconstruct) {

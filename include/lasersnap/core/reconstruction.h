@@ -467,7 +467,8 @@ struct MeshOptions {
   // 89.51 -> 89.69 %; faces > 4 mm off the true surface 0.079 -> 0.107 % of the area (pot),
   // 0.459 -> 0.480 % (head), 0.029 -> 0.031 % (ball). 1280 px: the pot +0.4-0.6 points, harsh
   // +0.8-1.7. Without the angle test the pot gained 1.4 points at seeds 1-2 with 2-3 times the
-  // faces off (0.10 -> 0.27 %). Reconstruct turns them off in a photo that loses lines.
+  // faces off (0.10 -> 0.27 %). Reconstruct turns them off in a photo that loses lines and
+  // with hole filling off (they bridge holes too).
   double max_long_edge_mm = 25.0;
   double min_long_face_cos = 0.3;
   double min_long_face_angle_deg = 10.0;
