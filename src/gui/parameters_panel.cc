@@ -53,7 +53,8 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
   fill_holes_ = new QCheckBox(tr("Fill holes along lines"), surface);
   fill_holes_->setObjectName(QStringLiteral("fillHoles"));
   fill_holes_->setChecked(true);
-  fill_holes_->setToolTip(tr("Bridge gaps of each line in 3D (section 4.3.1)"));
+  fill_holes_->setToolTip(tr("Bridge gaps of each line in 3D (section 4.3.1), and span lines lost for a "
+                             "stretch with faces where the surface allows; off keeps every hole open"));
   sf->addRow(fill_holes_);
   track_lines_ = new QCheckBox(tr("Follow lines where they fade"), surface);
   track_lines_->setObjectName(QStringLiteral("trackLines"));
