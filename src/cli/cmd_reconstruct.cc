@@ -32,7 +32,7 @@ int RunReconstruct(int argc, char** argv) {
       .Option("texture", "IMG", "photo of the same scene without laser (texture)", true)
       .Option("rig", "RIG.yml", "rig file with intrinsics and elevation angles", true)
       .Option("output", "MESH", "output mesh: .obj (+ .mtl + texture), .ply or .stl", true)
-      .Flag("no-fill-holes", "do not interpolate gaps of the lines (keep real holes open)")
+      .Flag("no-fill-holes", "do not interpolate gaps of the lines nor span lost lines with faces (keep real holes open)")
       .Flag("no-line-tracking", "do not follow labelled lines past their ends where they fade "
             "(at a limb or a grazing flank)")
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
