@@ -50,9 +50,9 @@ std::vector<cv::Vec3i> FiniteFaces(const Delaunay& dt) {
   return faces;
 }
 
-// The vertex (0-2) at the smallest angle of a triangle if that angle is below the limit and no
-// edge is longer than max_edge; -1 otherwise. The smallest angle is opposite the shortest edge,
-// so one cosine decides it, without acos.
+}  // namespace
+
+// The smallest angle is opposite the shortest edge, so one cosine decides it, without acos.
 int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) {
   double len2[3];
   for (int k = 0; k < 3; ++k) {
@@ -66,8 +66,6 @@ int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge) 
   const double cosine = (b2 + c2 - len2[k]) / (2 * std::sqrt(b2 * c2));
   return cosine > cos_min_angle ? k : -1;
 }
-}  // namespace
-
 
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points) {
   Delaunay dt;

@@ -2,6 +2,7 @@
 // dropped, counter-clockwise as seen from the camera, texture coordinates per SPEC section 5.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <opencv2/imgproc.hpp>
 
@@ -48,16 +49,6 @@ Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::M
 }
 
 namespace {
-// The smallest angle of an image triangle, degrees.
-double MinAngleDeg(const cv::Vec2f& a, const cv::Vec2f& b, const cv::Vec2f& c) {
-  auto angle_at = [](const cv::Vec2f& p, const cv::Vec2f& q, const cv::Vec2f& r) {
-    const cv::Vec2f d1 = q - p, d2 = r - p;
-    const double den = cv::norm(d1) * cv::norm(d2);
-    return den > 0 ? std::acos(std::clamp(d1.dot(d2) / den, -1.0, 1.0)) * 180.0 / CV_PI : 0.0;
-  };
-  return std::min({angle_at(a, b, c), angle_at(b, c, a), angle_at(c, a, b)});
-}
-
 // The peaks of the segments labelling dropped, by column (a counting sort).
 struct PeaksByColumn {
   std::vector<int> first;  // column u holds rows[first[u] .. first[u + 1])
@@ -133,6 +124,7 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
   Mesh mesh;
 
   const PeaksByColumn unplaced(unplaced_peaks);
+  const double cos_min_long_face_angle = std::cos(options.min_long_face_angle_deg * CV_PI / 180.0);
   std::vector<int> remap(samples.size(), -1);
   auto vertex = [&](int i) {
     if (remap[i] < 0) {
@@ -163,8 +155,11 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
     if (ok && long_edge) {
       const cv::Vec3f normal = e[0].cross(c - a), ray = a + b + c;
       const double cosine = std::abs(normal.dot(ray)) / (cv::norm(normal) * cv::norm(ray) + 1e-12);
-      ok = cosine >= options.min_long_face_cos &&
-           MinAngleDeg(samples[t[0]].pixel, samples[t[1]].pixel, samples[t[2]].pixel) >= options.min_long_face_angle_deg &&
+      const cv::Point2d image[3] = {cv::Point2d(samples[t[0]].pixel[0], samples[t[0]].pixel[1]),
+                                    cv::Point2d(samples[t[1]].pixel[0], samples[t[1]].pixel[1]),
+                                    cv::Point2d(samples[t[2]].pixel[0], samples[t[2]].pixel[1])};
+      const bool sliver = SkinnyVertex(image, cos_min_long_face_angle, std::numeric_limits<double>::infinity()) >= 0;
+      ok = cosine >= options.min_long_face_cos && !sliver &&
            AgreesWithUnplacedLines(unplaced, samples[t[0]], samples[t[1]], samples[t[2]], rig,
                                    options.max_unplaced_line_offset);
     }

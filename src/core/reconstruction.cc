@@ -199,6 +199,17 @@ void HandUnlabelled(PendingTriangulation& pending, const std::vector<Segment>& s
   pending.unlabelled_ready.set_value(pending.unlabelled);
 }
 
+// The pixels of the peaks of the segments labelling dropped for which keep(segment index) holds.
+template <typename Keep>
+std::vector<cv::Point2f> DroppedPeaks(const std::vector<Segment>& segments, Keep&& keep) {
+  std::vector<cv::Point2f> pixels;
+  for (size_t i = 0; i < segments.size(); ++i) {
+    if (segments[i].line_id >= 0 || !keep(i)) continue;
+    for (const LinePeak& p : segments[i].peaks) pixels.emplace_back(static_cast<float>(p.u), p.v);
+  }
+  return pixels;
+}
+
 void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
                       const ReconstructionOptions& requested, ProgressSink* progress,
                       PendingTriangulation* started) {
@@ -261,7 +272,6 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   timer.Run("remove outliers", [&] { result.cleanup = RemoveOutliers(result.samples, options.cleanup, triangulation); });
   ReportProgress(progress, 0.75, "fill holes");
   timer.Run("fill holes", [&] {
-    std::vector<cv::Point2f> unplaced;
     // Lines, not fragments (five islands' length, 40 peaks at 640 px): the dropped specks of
     // a dark patch or a dim rim must not keep its holes open (with 2 or 3 islands, the harsh
     // tilted plane and sphere lost 0.5-1 % of coverage; the dropped lips are 42-107 peaks).
@@ -275,11 +285,8 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     }
     // The lines of a dropped patch are lines, however short (the lower lip's bottom one), and
     // so are those the labelling's consensus dropped (their ids disagreed, not their reality).
-    for (size_t i = 0; i < result.segments.size(); ++i) {
-      const Segment& s = result.segments[i];
-      if (s.line_id >= 0 || (s.peaks.size() < min_line && !in_patch[i])) continue;
-      for (const LinePeak& p : s.peaks) unplaced.emplace_back(static_cast<float>(p.u), p.v);
-    }
+    const std::vector<cv::Point2f> unplaced = DroppedPeaks(
+        result.segments, [&](size_t i) { return result.segments[i].peaks.size() >= min_line || in_patch[i]; });
     // A photo that loses lines (Labelling::loses_lines): a gap is as likely lines lost as a
     // hole, and the lines dropped around it (islands' length or more) may be what lies in it.
     // Harsh head, noise seeds 1-10, with the labelling's consensus: > 4 mm 0.28-6.9 % (mean
@@ -291,10 +298,9 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     if (result.labelling.loses_lines) {
       holes.max_gap_px = std::min(holes.max_gap_px, holes.max_gap_px_when_lines_lost);
       holes.min_texture_ratio = std::max(holes.min_texture_ratio, holes.min_texture_ratio_when_lines_lost);
-      for (const Segment& s : result.segments) {
-        if (s.line_id >= 0 || s.peaks.size() < static_cast<size_t>(options.labels.min_island_length_px)) continue;
-        for (const LinePeak& p : s.peaks) occupied.emplace_back(static_cast<float>(p.u), p.v);
-      }
+      occupied = DroppedPeaks(result.segments, [&](size_t i) {
+        return result.segments[i].peaks.size() >= static_cast<size_t>(options.labels.min_island_length_px);
+      });
     }
     result.filled = FillHoles(result.cleanup.kept, rig, holes, unplaced, occupied, texture_bgr);
   });
@@ -324,10 +330,7 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     if (result.labelling.loses_lines || !options.holes.enabled) {
       mesh.max_long_edge_mm = 0.0;
     } else if (mesh.max_long_edge_mm > 0) {
-      for (const Segment& s : result.segments) {
-        if (s.line_id >= 0) continue;
-        for (const LinePeak& p : s.peaks) dropped.emplace_back(static_cast<float>(p.u), p.v);
-      }
+      dropped = DroppedPeaks(result.segments, [](size_t) { return true; });
     }
     result.mesh = BuildMeshFromTriangles(all, dt.Faces(), rig, texture_bgr, mesh, dropped);
   });

@@ -8,6 +8,11 @@
 
 namespace lasersnap {
 
+// The vertex (0-2) at the smallest angle of triangle p if that angle is below the one whose
+// cosine is cos_min_angle and no edge is longer than max_edge; -1 otherwise (also for a triangle
+// with an edge of length 0). The outlier test's and the mesh's judge of skinny triangles.
+int SkinnyVertex(const cv::Point2d p[3], double cos_min_angle, double max_edge);
+
 // points: N 2D points (any units). Returns the finite triangles as index triples into points,
 // counter-clockwise in the points' own axes. Duplicate points: all but one are left out.
 std::vector<cv::Vec3i> Delaunay2D(const std::vector<cv::Point2d>& points);
