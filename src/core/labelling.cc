@@ -824,181 +824,168 @@ std::vector<char> ContestedFragments(const std::vector<std::vector<Neighbour>>& 
   return contested;
 }
 
-}  // namespace
-
-Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options) {
-  options.Check();
-  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs one");
-  Labelling result;
-  result.num_lines_in_rig = static_cast<int>(rig.raster->elevation_angles_deg.size());
-  int num_segments = static_cast<int>(segments.size());  // grows when step 7 cuts off ends
-  result.segment_line_id.assign(num_segments, -1);
-  for (Segment& s : segments) s.line_id = -1;
-  if (num_segments == 0) {
-    ThrowNothingToReconstruct("no laser lines found in the laser photo; check that the laser was "
-                              "on, the exposure, and --threshold / the laser channel");
-  }
-  int width = 0;
-  for (const Segment& s : segments) width = std::max(width, s.last_u() + 1);
-
-  // Column index: peaks of every column, top first. Counted first: each column's vector is
-  // allocated once.
-  std::vector<std::vector<Entry>> columns(width);
-  {
-    std::vector<int> counts(width, 0);
+// Step 1's local line spacing (px): the median of the single-step gaps in 32 px cells, the rig's
+// nominal spacing where a cell has too few. Tilted surfaces stretch or squeeze the spacing,
+// hence local. columns: each column's peaks, top first.
+class LineSpacing {
+ public:
+  LineSpacing(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments, const Rig& rig,
+              const LabelOptions& options)
+      : max_spacing_residual_(options.max_spacing_residual) {
+    const int width = static_cast<int>(columns.size());
+    const double nominal = NominalSpacingPx(rig);
+    int height = 0;
     for (const Segment& s : segments) {
-      for (const LinePeak& p : s.peaks) ++counts[p.u];
+      for (const LinePeak& p : s.peaks) height = std::max(height, static_cast<int>(p.v) + 1);
     }
-    for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
-  }
-  // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
-  // equal rows stay in the segments' index order, as before.
-  for (const int si : InFirstRowOrder(segments)) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
-  }
-  for (auto& c : columns) {
-    InsertionSort(c.begin(), c.end(),
-                  [](const Entry& a, const Entry& b) { return a.v < b.v || (a.v == b.v && a.segment < b.segment); });
-  }
-
-  // Reference column (the paper): the column crossing the most segments.
-  int ref = 0;
-  for (int u = 0; u < width; ++u) {
-    if (columns[u].size() > columns[ref].size()) ref = u;
-  }
-  result.reference_column = ref;
-
-  // Local line spacing: median of single-step gaps in 32 px cells, the rig's nominal spacing
-  // where a cell has too few. Tilted surfaces stretch or squeeze the spacing, hence local.
-  const double nominal = NominalSpacingPx(rig);
-  constexpr int kCell = 32;
-  int height = 0;
-  for (const Segment& s : segments) {
-    for (const LinePeak& p : s.peaks) height = std::max(height, static_cast<int>(p.v) + 1);
-  }
-  const int cells_x = width / kCell + 1, cells_y = height / kCell + 1;
-  // The single-step gaps of every cell in one array (counted first, then filled): a vector per
-  // cell grown a gap at a time cost more than the medians.
-  const size_t num_cells = static_cast<size_t>(cells_x) * cells_y;
-  std::vector<int> cell_first(num_cells + 1, 0);
-  auto each_gap = [&](auto&& fn) {
-    for (int u = 0; u < width; ++u) {
-      const auto& c = columns[u];
-      for (size_t k = 0; k + 1 < c.size(); ++k) {
-        const float gap = c[k + 1].v - c[k].v;
-        if (gap > 0.6 * nominal && gap < 1.45 * nominal) {
-          const int cy = static_cast<int>(0.5f * (c[k].v + c[k + 1].v)) / kCell;
-          fn(static_cast<size_t>(cy) * cells_x + u / kCell, gap);
+    cells_x_ = width / kCell + 1;
+    cells_y_ = height / kCell + 1;
+    const int cells_x = cells_x_, cells_y = cells_y_;
+    // The single-step gaps of every cell in one array (counted first, then filled): a vector per
+    // cell grown a gap at a time cost more than the medians.
+    const size_t num_cells = static_cast<size_t>(cells_x) * cells_y;
+    std::vector<int> cell_first(num_cells + 1, 0);
+    auto each_gap = [&](auto&& fn) {
+      for (int u = 0; u < width; ++u) {
+        const auto& c = columns[u];
+        for (size_t k = 0; k + 1 < c.size(); ++k) {
+          const float gap = c[k + 1].v - c[k].v;
+          if (gap > 0.6 * nominal && gap < 1.45 * nominal) {
+            const int cy = static_cast<int>(0.5f * (c[k].v + c[k + 1].v)) / kCell;
+            fn(static_cast<size_t>(cy) * cells_x + u / kCell, gap);
+          }
         }
       }
+    };
+    each_gap([&](size_t cell, float) { ++cell_first[cell + 1]; });
+    for (size_t i = 0; i < num_cells; ++i) cell_first[i + 1] += cell_first[i];
+    std::vector<float> gaps(cell_first.back());
+    {
+      std::vector<int> fill(cell_first.begin(), cell_first.end() - 1);
+      each_gap([&](size_t cell, float gap) { gaps[fill[cell]++] = gap; });
     }
-  };
-  each_gap([&](size_t cell, float) { ++cell_first[cell + 1]; });
-  for (size_t i = 0; i < num_cells; ++i) cell_first[i + 1] += cell_first[i];
-  std::vector<float> gaps(cell_first.back());
-  {
-    std::vector<int> fill(cell_first.begin(), cell_first.end() - 1);
-    each_gap([&](size_t cell, float gap) { gaps[fill[cell]++] = gap; });
-  }
-  auto cell_count = [&](size_t i) { return static_cast<size_t>(cell_first[i + 1] - cell_first[i]); };
-  constexpr size_t kMinCellGaps = 8;
-  std::vector<float> cell_spacing(num_cells, static_cast<float>(nominal));
-  for (size_t i = 0; i < num_cells; ++i) {
-    const size_t count = cell_count(i);
-    if (count >= kMinCellGaps) {
-      const auto first = gaps.begin() + cell_first[i];
-      std::nth_element(first, first + count / 2, first + count);
-      cell_spacing[i] = first[count / 2];
-    }
-  }
-  // The median spacing of the measured cells around cell (cx, cy), itself left out; 0 when
-  // fewer than min_cells are measured.
-  std::vector<float> around;
-  auto neighbours_median = [&](int cx, int cy, size_t min_cells) {
-    around.clear();
-    for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
-      for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
-        const size_t j = static_cast<size_t>(y) * cells_x + x;
-        if ((x != cx || y != cy) && cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
+    auto cell_count = [&](size_t i) { return static_cast<size_t>(cell_first[i + 1] - cell_first[i]); };
+    constexpr size_t kMinCellGaps = 8;
+    std::vector<float> cell_spacing(num_cells, static_cast<float>(nominal));
+    for (size_t i = 0; i < num_cells; ++i) {
+      const size_t count = cell_count(i);
+      if (count >= kMinCellGaps) {
+        const auto first = gaps.begin() + cell_first[i];
+        std::nth_element(first, first + count / 2, first + count);
+        cell_spacing[i] = first[count / 2];
       }
     }
-    if (around.empty() || around.size() < min_cells) return 0.f;
-    std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
-    return around[around.size() / 2];
-  };
-  // Where a receding rim loses every other line (the lower left of the ball), a cell can hold
-  // only two-step gaps, and its median is twice the spacing: every gap there then counts one
-  // step, and a line hung on them comes out one id off (the ball, realistic, noise seed 4:
-  // > 4 mm 0.46 %). The spacing changes smoothly over a surface (it depends on the surface's
-  // slope, not its depth), so a cell measuring 1.7-2.3 times the median of three or more
-  // measured neighbours takes half its own.
-  if (options.halve_doubled_spacing) {
-    std::vector<float> halved = cell_spacing;
-    for (int cy = 0; cy < cells_y; ++cy) {
-      for (int cx = 0; cx < cells_x; ++cx) {
-        const size_t i = static_cast<size_t>(cy) * cells_x + cx;
-        if (cell_count(i) < kMinCellGaps) continue;
-        const float median = neighbours_median(cx, cy, 3);
-        if (median <= 0.f) continue;
-        const float ratio = cell_spacing[i] / median;
-        if (ratio > 1.7f && ratio < 2.3f) halved[i] = 0.5f * cell_spacing[i];
+    // The median spacing of the measured cells around cell (cx, cy), itself left out; 0 when
+    // fewer than min_cells are measured.
+    std::vector<float> around;
+    auto neighbours_median = [&](int cx, int cy, size_t min_cells) {
+      around.clear();
+      for (int y = std::max(0, cy - 1); y <= std::min(cells_y - 1, cy + 1); ++y) {
+        for (int x = std::max(0, cx - 1); x <= std::min(cells_x - 1, cx + 1); ++x) {
+          const size_t j = static_cast<size_t>(y) * cells_x + x;
+          if ((x != cx || y != cy) && cell_count(j) >= kMinCellGaps) around.push_back(cell_spacing[j]);
+        }
       }
-    }
-    cell_spacing = std::move(halved);
-  }
-  // A cell with too few single-step gaps of its own (a dark band's dim lines, a fragmented rim)
-  // takes the median of its measured neighbours, for the same reason; the rig's nominal spacing
-  // only where none is measured. On the pot's shoulder (8 px between lines, nominal 5.8) the
-  // nominal spacing counted a gap of one line as two above the dark band (harsh imaging, seeds
-  // 1-6, photos rendered at 2x supersampling: worst > 4 mm 3.6 % without this, 0.15 % with it;
-  // at 3x, the harsh ball's mean 0.11 -> 0.01 %).
-  {
-    std::vector<float> filled = cell_spacing;
-    for (int cy = 0; cy < cells_y; ++cy) {
-      for (int cx = 0; cx < cells_x; ++cx) {
-        const size_t i = static_cast<size_t>(cy) * cells_x + cx;
-        if (cell_count(i) >= kMinCellGaps) continue;
-        const float median = neighbours_median(cx, cy, 1);
-        if (median > 0.f) filled[i] = median;
+      if (around.empty() || around.size() < min_cells) return 0.f;
+      std::nth_element(around.begin(), around.begin() + around.size() / 2, around.end());
+      return around[around.size() / 2];
+    };
+    // Where a receding rim loses every other line (the lower left of the ball), a cell can hold
+    // only two-step gaps, and its median is twice the spacing: every gap there then counts one
+    // step, and a line hung on them comes out one id off (the ball, realistic, noise seed 4:
+    // > 4 mm 0.46 %). The spacing changes smoothly over a surface (it depends on the surface's
+    // slope, not its depth), so a cell measuring 1.7-2.3 times the median of three or more
+    // measured neighbours takes half its own.
+    if (options.halve_doubled_spacing) {
+      std::vector<float> halved = cell_spacing;
+      for (int cy = 0; cy < cells_y; ++cy) {
+        for (int cx = 0; cx < cells_x; ++cx) {
+          const size_t i = static_cast<size_t>(cy) * cells_x + cx;
+          if (cell_count(i) < kMinCellGaps) continue;
+          const float median = neighbours_median(cx, cy, 3);
+          if (median <= 0.f) continue;
+          const float ratio = cell_spacing[i] / median;
+          if (ratio > 1.7f && ratio < 2.3f) halved[i] = 0.5f * cell_spacing[i];
+        }
       }
+      cell_spacing = std::move(halved);
     }
-    cell_spacing = std::move(filled);
+    // A cell with too few single-step gaps of its own (a dark band's dim lines, a fragmented rim)
+    // takes the median of its measured neighbours, for the same reason; the rig's nominal spacing
+    // only where none is measured. On the pot's shoulder (8 px between lines, nominal 5.8) the
+    // nominal spacing counted a gap of one line as two above the dark band (harsh imaging, seeds
+    // 1-6, photos rendered at 2x supersampling: worst > 4 mm 3.6 % without this, 0.15 % with it;
+    // at 3x, the harsh ball's mean 0.11 -> 0.01 %).
+    {
+      std::vector<float> filled = cell_spacing;
+      for (int cy = 0; cy < cells_y; ++cy) {
+        for (int cx = 0; cx < cells_x; ++cx) {
+          const size_t i = static_cast<size_t>(cy) * cells_x + cx;
+          if (cell_count(i) >= kMinCellGaps) continue;
+          const float median = neighbours_median(cx, cy, 1);
+          if (median > 0.f) filled[i] = median;
+        }
+      }
+      cell_spacing = std::move(filled);
+    }
+    cell_spacing_ = std::move(cell_spacing);
   }
-  auto spacing_at = [&](int u, float v) {
-    const int cx = std::clamp(u / kCell, 0, cells_x - 1);
-    const int cy = std::clamp(static_cast<int>(v) / kCell, 0, cells_y - 1);
-    return cell_spacing[static_cast<size_t>(cy) * cells_x + cx];
-  };
-  // Number of line steps a vertical gap spans, or 0 when it is ambiguous.
-  auto steps_for_gap = [&](int u, float v_top, float v_bottom) {
-    const float unit = spacing_at(u, 0.5f * (v_top + v_bottom));
+  // The spacing around pixel (u, v).
+  float At(int u, float v) const {
+    const int cx = std::clamp(u / kCell, 0, cells_x_ - 1);
+    const int cy = std::clamp(static_cast<int>(v) / kCell, 0, cells_y_ - 1);
+    return cell_spacing_[static_cast<size_t>(cy) * cells_x_ + cx];
+  }
+  // Number of line steps a vertical gap in column u spans, or 0 when it is ambiguous.
+  int StepsForGap(int u, float v_top, float v_bottom) const {
+    const float unit = At(u, 0.5f * (v_top + v_bottom));
     const double r = (v_bottom - v_top) / unit;
     if (!(r >= 0.5 && r < kMaxStep + 0.5)) return 0;
     const int n = static_cast<int>(r + 0.5);  // lround: r is positive (the column is sorted)
     // Allowed residual shrinks in absolute terms as gaps grow: relative error of the unit adds up.
-    if (std::abs(r - n) > options.max_spacing_residual) return 0;
+    if (std::abs(r - n) > max_spacing_residual_) return 0;
     return n;
-  };
+  }
 
-  // 1. Votes from every column.
-  // Pooled per pair of segments (a < b). A segment meets a handful of others, so each finds its
-  // pairs in a short list of its own: cheaper than hashing the pair in every column.
+ private:
+  static constexpr int kCell = 32;
+  double max_spacing_residual_;
+  int cells_x_ = 1, cells_y_ = 1;
+  std::vector<float> cell_spacing_;
+};
+
+// Step 1's votes, pooled per pair of segments (a < b). A segment meets a handful of others, so
+// each finds its pairs in a short list of its own: cheaper than hashing the pair in every column.
+struct PooledVotes {
   std::vector<EdgeVotes> edges;
   std::vector<std::pair<int, int>> edge_ends;
-  std::vector<std::vector<std::pair<int, int>>> edges_of(num_segments);  // a -> (b, edge index)
+  std::vector<std::vector<std::pair<int, int>>> edges_of;  // a -> (b, edge index)
+  explicit PooledVotes(int num_segments) : edges_of(num_segments) {}
   // The index of a's edge to b (a < b), -1 when they have none yet.
-  auto find_edge = [&](int a, int b) {
+  int Find(int a, int b) const {
     for (const auto& [other, index] : edges_of[a]) {
       if (other == b) return index;
     }
     return -1;
-  };
-  auto edge = [&](int a, int b) -> EdgeVotes& {
-    if (const int index = find_edge(a, b); index >= 0) return edges[index];
+  }
+  EdgeVotes& Get(int a, int b) {
+    if (const int index = Find(a, b); index >= 0) return edges[index];
     edges_of[a].push_back({b, static_cast<int>(edges.size())});
     edge_ends.push_back({a, b});
     return edges.emplace_back();
-  };
+  }
+};
+
+// 1. Votes from every column. Counts the lit gaps of one spacing and of several (lines lost)
+// for step 9.
+PooledVotes CountColumnVotes(const std::vector<std::vector<Entry>>& columns, const LineSpacing& spacing,
+                             const LabelOptions& options, int num_segments, long* single_step_gaps_out,
+                             long* lost_line_gaps_out) {
+  PooledVotes pooled(num_segments);
+  const int width = static_cast<int>(columns.size());
+  auto spacing_at = [&](int u, float v) { return spacing.At(u, v); };
+  auto steps_for_gap = [&](int u, float v_top, float v_bottom) { return spacing.StepsForGap(u, v_top, v_bottom); };
+  auto edge = [&](int a, int b) -> EdgeVotes& { return pooled.Get(a, b); };
   std::vector<Entry> bright_only;
   long single_step_gaps = 0, lost_line_gaps = 0;
   for (int u = 0; u < width; ++u) {
@@ -1084,6 +1071,154 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
       edge(a, b).votes[signed_n + kMaxStep] += weight;
     }
   }
+  *single_step_gaps_out = single_step_gaps;
+  *lost_line_gaps_out = lost_line_gaps;
+  return pooled;
+}
+
+// Lines never cross: where a solid third segment lies between two in a run of columns, the
+// lower one is two ids below the upper one at least, and what votes for less cannot hold,
+// though it is counted elsewhere along them. The realistic head's upper lip, noise seed 9:
+// a laser shadow between the line over the lip and the lip's lower line voted a step of one
+// over 9 columns, but the lip's top flank holds a line between them over 61 others (the one
+// the shadow's columns lose on the grazing flank); the lips came out one id off (> 4 mm
+// 1.44 -> 0.10 %). Realistic head, seeds 1-30: mean 0.190 -> 0.146 %, no other realistic
+// photo moved; clean and 1280 px (seeds 1-6) unchanged; at 1600 px (seeds 1-3) the clean
+// head keeps its upper lip (coverage 87.7 -> 91.4 %, RMS 0.140 -> 0.135 mm); the harsh
+// head 12.84 -> 13.14 %: its chin, dropped with the lips' patch at seeds 8 and 29, links to
+// its wrong upper face through a right vote instead (8.6 -> 19.7 %, 12.6 -> 19.2 %), while
+// seeds 15, 16 and 19 gain 2-3 points.
+void BoundByLinesBetween(PooledVotes& pooled, const std::vector<std::vector<Entry>>& columns,
+                         const std::vector<Segment>& segments, const Rig& rig) {
+  const int width = static_cast<int>(columns.size());
+  std::vector<EdgeVotes>& edges = pooled.edges;
+  auto find_edge = [&](int a, int b) { return pooled.Find(a, b); };
+  const int scale = WidthScale(rig);
+  // Per edge: the columns with a solid segment between its two, and which of them is above
+  // there (+1: the lower index; 0: none yet; seen both ways, the count is spoilt).
+  std::vector<int> between(edges.size(), 0), upper_sign(edges.size(), 0);
+  for (int u = 0; u < width; ++u) {
+    const std::vector<Entry>& c = columns[u];
+    for (size_t k = 0; k + 2 < c.size(); ++k) {
+      const int up = c[k].segment, mid = c[k + 1].segment, down = c[k + 2].segment;
+      if (up == down || up == mid || mid == down) continue;
+      if (static_cast<int>(segments[mid].peaks.size()) < kMinBetweenPeaksAt640 * scale) continue;
+      const int a = std::min(up, down), b = std::max(up, down), sign = up == a ? 1 : -1;
+      const int index = find_edge(a, b);
+      if (index < 0) continue;
+      if (upper_sign[index] == 0) upper_sign[index] = sign;
+      between[index] = upper_sign[index] == sign && between[index] >= 0 ? between[index] + 1 : -1;
+    }
+  }
+  for (size_t e = 0; e < edges.size(); ++e) {
+    if (between[e] < kMinBetweenColumnsAt640 * scale) continue;
+    EdgeVotes& ev = edges[e];
+    const int sign = upper_sign[e];  // L_lower - L_upper = sign * (L_b - L_a) >= 2
+    for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
+      if (sign * (i - kMaxStep) < 2) ev.votes[i] = ev.shadow_fallback[i] = 0.f;
+    }
+    // The shadow's and the flank's step of one: their columns vote by spacing, as above.
+    if (ev.shadow_columns > 0) {
+      for (int i = 0; i < 2 * kMaxStep + 1; ++i) ev.votes[i] += ev.shadow_fallback[i];
+    }
+    ev.shadow_columns = ev.flank_columns = 0;
+  }
+}
+
+// The pooled votes' graph: each pair's heaviest step, weighed by how far it outvotes the rest,
+// with the near flanks' and trusted shadows' steps of one. Each segment lists its neighbours
+// in the order of their segment indices.
+std::vector<std::vector<Neighbour>> VoteGraph(PooledVotes& pooled, const Rig& rig, int num_segments) {
+  std::vector<EdgeVotes>& edges = pooled.edges;
+  const std::vector<std::pair<int, int>>& edge_ends = pooled.edge_ends;
+  for (EdgeVotes& ev : edges) {
+    if (ev.flank_columns >= kMinFlankColumnsAt640 * WidthScale(rig)) {
+      ev.votes[ev.flank_sign + kMaxStep] += kShadowVoteWeight * ev.flank_columns;
+    }
+  }
+  for (EdgeVotes& ev : edges) {
+    if (ev.shadow_columns == 0) continue;
+    if (ev.shadow_columns >= kMinShadowColumns) {
+      ev.votes[ev.shadow_sign + kMaxStep] += kShadowVoteWeight * ev.shadow_columns;
+    } else {
+      for (size_t i = 0; i < ev.votes.size(); ++i) ev.votes[i] += ev.shadow_fallback[i];
+    }
+  }
+  std::vector<std::vector<Neighbour>> graph(num_segments);
+  std::vector<int> edge_order(edges.size());
+  std::iota(edge_order.begin(), edge_order.end(), 0);
+  std::sort(edge_order.begin(), edge_order.end(), [&](int x, int y) { return edge_ends[x] < edge_ends[y]; });
+  for (const int e : edge_order) {
+    const EdgeVotes& ev = edges[e];
+    const auto [a, b] = edge_ends[e];
+    int best = 0;
+    float total = 0.f;
+    for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
+      total += ev.votes[i];
+      if (ev.votes[i] > ev.votes[best]) best = i;
+    }
+    const float weight = 2.0f * ev.votes[best] - total;  // best minus all the others
+    if (weight <= 0.f) continue;
+    const int n = best - kMaxStep;
+    const bool shadow = ev.shadow_columns >= kMinShadowColumns;
+    graph[a].push_back({b, n, weight, shadow});
+    graph[b].push_back({a, -n, weight, shadow});
+  }
+
+  return graph;
+}
+
+}  // namespace
+
+Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options) {
+  options.Check();
+  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs one");
+  Labelling result;
+  result.num_lines_in_rig = static_cast<int>(rig.raster->elevation_angles_deg.size());
+  int num_segments = static_cast<int>(segments.size());  // grows when step 7 cuts off ends
+  result.segment_line_id.assign(num_segments, -1);
+  for (Segment& s : segments) s.line_id = -1;
+  if (num_segments == 0) {
+    ThrowNothingToReconstruct("no laser lines found in the laser photo; check that the laser was "
+                              "on, the exposure, and --threshold / the laser channel");
+  }
+  int width = 0;
+  for (const Segment& s : segments) width = std::max(width, s.last_u() + 1);
+
+  // Column index: peaks of every column, top first. Counted first: each column's vector is
+  // allocated once.
+  std::vector<std::vector<Entry>> columns(width);
+  {
+    std::vector<int> counts(width, 0);
+    for (const Segment& s : segments) {
+      for (const LinePeak& p : s.peaks) ++counts[p.u];
+    }
+    for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
+  }
+  // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
+  // equal rows stay in the segments' index order, as before.
+  for (const int si : InFirstRowOrder(segments)) {
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+  }
+  for (auto& c : columns) {
+    InsertionSort(c.begin(), c.end(),
+                  [](const Entry& a, const Entry& b) { return a.v < b.v || (a.v == b.v && a.segment < b.segment); });
+  }
+
+  // Reference column (the paper): the column crossing the most segments.
+  int ref = 0;
+  for (int u = 0; u < width; ++u) {
+    if (columns[u].size() > columns[ref].size()) ref = u;
+  }
+  result.reference_column = ref;
+
+  const LineSpacing spacing(columns, segments, rig, options);
+  auto steps_for_gap = [&](int u, float v_top, float v_bottom) { return spacing.StepsForGap(u, v_top, v_bottom); };
+
+  // 1. Votes from every column.
+  long single_step_gaps = 0, lost_line_gaps = 0;
+  PooledVotes pooled =
+      CountColumnVotes(columns, spacing, options, num_segments, &single_step_gaps, &lost_line_gaps);
   // 9. Consensus (beyond the paper), started here, while the segments are as they came in. Under a
   // dim laser, lines fade below detection in patches, and the rules that reason about lines
   // lost or hidden in a gap guess: the count of a gap of several spacings (under the harsh
@@ -1135,84 +1270,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     if (auto ids = run_without(0)) consensus_ids.push_back(std::move(*ids));
   }
 
-  // Lines never cross: where a solid third segment lies between two in a run of columns, the
-  // lower one is two ids below the upper one at least, and what votes for less cannot hold,
-  // though it is counted elsewhere along them. The realistic head's upper lip, noise seed 9:
-  // a laser shadow between the line over the lip and the lip's lower line voted a step of one
-  // over 9 columns, but the lip's top flank holds a line between them over 61 others (the one
-  // the shadow's columns lose on the grazing flank); the lips came out one id off (> 4 mm
-  // 1.44 -> 0.10 %). Realistic head, seeds 1-30: mean 0.190 -> 0.146 %, no other realistic
-  // photo moved; clean and 1280 px (seeds 1-6) unchanged; at 1600 px (seeds 1-3) the clean
-  // head keeps its upper lip (coverage 87.7 -> 91.4 %, RMS 0.140 -> 0.135 mm); the harsh
-  // head 12.84 -> 13.14 %: its chin, dropped with the lips' patch at seeds 8 and 29, links to
-  // its wrong upper face through a right vote instead (8.6 -> 19.7 %, 12.6 -> 19.2 %), while
-  // seeds 15, 16 and 19 gain 2-3 points.
-  if (options.use_lines_between) {
-    const int scale = WidthScale(rig);
-    // Per edge: the columns with a solid segment between its two, and which of them is above
-    // there (+1: the lower index; 0: none yet; seen both ways, the count is spoilt).
-    std::vector<int> between(edges.size(), 0), upper_sign(edges.size(), 0);
-    for (int u = 0; u < width; ++u) {
-      const std::vector<Entry>& c = columns[u];
-      for (size_t k = 0; k + 2 < c.size(); ++k) {
-        const int up = c[k].segment, mid = c[k + 1].segment, down = c[k + 2].segment;
-        if (up == down || up == mid || mid == down) continue;
-        if (static_cast<int>(segments[mid].peaks.size()) < kMinBetweenPeaksAt640 * scale) continue;
-        const int a = std::min(up, down), b = std::max(up, down), sign = up == a ? 1 : -1;
-        const int index = find_edge(a, b);
-        if (index < 0) continue;
-        if (upper_sign[index] == 0) upper_sign[index] = sign;
-        between[index] = upper_sign[index] == sign && between[index] >= 0 ? between[index] + 1 : -1;
-      }
-    }
-    for (size_t e = 0; e < edges.size(); ++e) {
-      if (between[e] < kMinBetweenColumnsAt640 * scale) continue;
-      EdgeVotes& ev = edges[e];
-      const int sign = upper_sign[e];  // L_lower - L_upper = sign * (L_b - L_a) >= 2
-      for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
-        if (sign * (i - kMaxStep) < 2) ev.votes[i] = ev.shadow_fallback[i] = 0.f;
-      }
-      // The shadow's and the flank's step of one: their columns vote by spacing, as above.
-      if (ev.shadow_columns > 0) {
-        for (int i = 0; i < 2 * kMaxStep + 1; ++i) ev.votes[i] += ev.shadow_fallback[i];
-      }
-      ev.shadow_columns = ev.flank_columns = 0;
-    }
-  }
-  for (EdgeVotes& ev : edges) {
-    if (ev.flank_columns >= kMinFlankColumnsAt640 * WidthScale(rig)) {
-      ev.votes[ev.flank_sign + kMaxStep] += kShadowVoteWeight * ev.flank_columns;
-    }
-  }
-  for (EdgeVotes& ev : edges) {
-    if (ev.shadow_columns == 0) continue;
-    if (ev.shadow_columns >= kMinShadowColumns) {
-      ev.votes[ev.shadow_sign + kMaxStep] += kShadowVoteWeight * ev.shadow_columns;
-    } else {
-      for (size_t i = 0; i < ev.votes.size(); ++i) ev.votes[i] += ev.shadow_fallback[i];
-    }
-  }
-  std::vector<std::vector<Neighbour>> graph(num_segments);
-  // The graph lists each segment's neighbours in the order of their segment indices.
-  std::vector<int> edge_order(edges.size());
-  std::iota(edge_order.begin(), edge_order.end(), 0);
-  std::sort(edge_order.begin(), edge_order.end(), [&](int x, int y) { return edge_ends[x] < edge_ends[y]; });
-  for (const int e : edge_order) {
-    const EdgeVotes& ev = edges[e];
-    const auto [a, b] = edge_ends[e];
-    int best = 0;
-    float total = 0.f;
-    for (int i = 0; i < 2 * kMaxStep + 1; ++i) {
-      total += ev.votes[i];
-      if (ev.votes[i] > ev.votes[best]) best = i;
-    }
-    const float weight = 2.0f * ev.votes[best] - total;  // best minus all the others
-    if (weight <= 0.f) continue;
-    const int n = best - kMaxStep;
-    const bool shadow = ev.shadow_columns >= kMinShadowColumns;
-    graph[a].push_back({b, n, weight, shadow});
-    graph[b].push_back({a, -n, weight, shadow});
-  }
+  if (options.use_lines_between) BoundByLinesBetween(pooled, columns, segments, rig);
+  const std::vector<std::vector<Neighbour>> graph = VoteGraph(pooled, rig, num_segments);
 
   // 2. Maximum spanning forest, the first tree grown from the reference column's longest segment.
   std::vector<int> label(num_segments, INT32_MIN), component(num_segments, -1);
