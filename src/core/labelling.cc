@@ -824,6 +824,29 @@ std::vector<char> ContestedFragments(const std::vector<std::vector<Neighbour>>& 
   return contested;
 }
 
+// Column index: peaks of every column, top first. Counted first: each column's vector is
+// allocated once.
+std::vector<std::vector<Entry>> ColumnIndex(const std::vector<Segment>& segments, int width) {
+  std::vector<std::vector<Entry>> columns(width);
+  {
+    std::vector<int> counts(width, 0);
+    for (const Segment& s : segments) {
+      for (const LinePeak& p : s.peaks) ++counts[p.u];
+    }
+    for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
+  }
+  // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
+  // equal rows stay in the segments' index order, as before.
+  for (const int si : InFirstRowOrder(segments)) {
+    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+  }
+  for (auto& c : columns) {
+    InsertionSort(c.begin(), c.end(),
+                  [](const Entry& a, const Entry& b) { return a.v < b.v || (a.v == b.v && a.segment < b.segment); });
+  }
+  return columns;
+}
+
 // Step 1's local line spacing (px): the median of the single-step gaps in 32 px cells, the rig's
 // nominal spacing where a cell has too few. Tilted surfaces stretch or squeeze the spacing,
 // hence local. columns: each column's peaks, top first.
@@ -1168,6 +1191,315 @@ std::vector<std::vector<Neighbour>> VoteGraph(PooledVotes& pooled, const Rig& ri
   return graph;
 }
 
+// 2. Maximum spanning forest, the first tree grown from the reference column's longest segment
+// (reference_column: its peaks). label and component get one entry per segment; roots, each
+// component's first segment.
+void SpanningForest(const std::vector<std::vector<Neighbour>>& graph, const std::vector<Segment>& segments,
+                    const std::vector<Entry>& reference_column, std::vector<int>& label, std::vector<int>& component,
+                    std::vector<int>& roots) {
+  const int num_segments = static_cast<int>(segments.size());
+  label.assign(num_segments, INT32_MIN);
+  component.assign(num_segments, -1);
+  roots.clear();
+  int root = -1;
+  for (const Entry& e : reference_column) {
+    if (root < 0 || segments[e.segment].peaks.size() > segments[root].peaks.size()) root = e.segment;
+  }
+  std::vector<int> order(num_segments);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return segments[a].peaks.size() > segments[b].peaks.size();
+  });
+  if (root >= 0) order.insert(order.begin(), root);
+  int num_components = 0;
+  for (int start : order) {
+    if (component[start] >= 0) continue;
+    const int comp = num_components++;
+    roots.push_back(start);
+    using Item = std::tuple<float, int, int>;  // weight, segment, label
+    std::priority_queue<Item> queue;
+    queue.push({0.f, start, 0});
+    while (!queue.empty()) {
+      auto [w, s, l] = queue.top();
+      queue.pop();
+      if (component[s] >= 0) continue;
+      component[s] = comp;
+      label[s] = l;
+      for (const Neighbour& nb : graph[s]) {
+        if (component[nb.other] < 0) queue.push({nb.weight, nb.other, l + nb.step});
+      }
+    }
+  }
+}
+
+// Global robust refinement: the tree commits to single paths, so one bad vote can carry a
+// whole region off. Minimise sum_e w_e |L_b - L_a - n_e| over real-valued labels by
+// iteratively reweighted least squares (an L1 fit: consistent majorities win over sparse wrong
+// votes along every path, not just the tree's), starting from the tree, then round.
+void FitLabelsRobustly(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                       const std::vector<int>& roots, std::vector<int>& label) {
+  const int num_segments = static_cast<int>(label.size());
+  const int num_components = static_cast<int>(roots.size());
+  std::vector<std::vector<int>> members(num_components);
+  for (int s = 0; s < num_segments; ++s) members[component[s]].push_back(s);
+  std::vector<int> local(num_segments, -1);
+  for (int comp = 0; comp < num_components; ++comp) {
+    const auto& m = members[comp];
+    if (m.size() < 3) continue;
+    for (size_t i = 0; i < m.size(); ++i) local[m[i]] = static_cast<int>(i);
+    const int n = static_cast<int>(m.size());
+    Eigen::VectorXd x(n);
+    for (int i = 0; i < n; ++i) x[i] = label[m[i]];
+    const int anchor = local[roots[comp]];
+    // The pattern of the normal equations is the same in every iteration (only the weights
+    // change): the fill-reducing ordering and symbolic analysis are done once.
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+    Eigen::SparseMatrix<double> a(n, n);
+    std::vector<Eigen::Triplet<double>> triplets;
+    std::vector<double*> slot;  // where each triplet's value lands in a, after the first pass
+    for (int iter = 0; iter < 12; ++iter) {
+      triplets.clear();
+      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+      for (int i = 0; i < n; ++i) {
+        for (const Neighbour& nb : graph[m[i]]) {
+          const int j = local[nb.other];
+          if (j < 0 || component[nb.other] != comp || j < i) continue;  // each edge once
+          // L_j - L_i = step.
+          const double residual = x[j] - x[i] - nb.step;
+          const double w = nb.weight / std::max(std::abs(residual), 0.05);
+          triplets.emplace_back(i, i, w);
+          triplets.emplace_back(j, j, w);
+          triplets.emplace_back(i, j, -w);
+          triplets.emplace_back(j, i, -w);
+          rhs[j] += w * nb.step;
+          rhs[i] -= w * nb.step;
+        }
+      }
+      // Pin the root (the system is defined up to a constant) and add a tiny pull toward the
+      // current estimate so isolated nodes stay well posed.
+      triplets.emplace_back(anchor, anchor, 1e6);
+      rhs[anchor] += 1e6 * x[anchor];
+      for (int i = 0; i < n; ++i) {
+        triplets.emplace_back(i, i, 1e-6);
+        rhs[i] += 1e-6 * x[i];
+      }
+      if (iter == 0) {
+        a.setFromTriplets(triplets.begin(), triplets.end());
+        for (const auto& t : triplets) slot.push_back(&a.coeffRef(t.row(), t.col()));
+        solver.analyzePattern(a);
+      } else {
+        // Same pattern, new weights: summed into place in the triplets' order, as
+        // setFromTriplets sums duplicates, without its sorting.
+        std::fill(a.valuePtr(), a.valuePtr() + a.nonZeros(), 0.0);
+        for (size_t k = 0; k < triplets.size(); ++k) *slot[k] += triplets[k].value();
+      }
+      solver.factorize(a);
+      if (solver.info() != Eigen::Success) break;
+      const Eigen::VectorXd next = solver.solve(rhs);
+      if (solver.info() != Eigen::Success) break;
+      const double change = (next - x).cwiseAbs().maxCoeff();
+      x = next;
+      if (change < 1e-3) break;
+    }
+    for (int i = 0; i < n; ++i) label[m[i]] = static_cast<int>(std::lround(x[i]));
+    for (int s : m) local[s] = -1;
+  }
+}
+
+// Refinement: each segment takes the label its neighbours' votes imply, weighted, until stable.
+void RefineByMajority(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                      std::vector<int>& label) {
+  const int num_segments = static_cast<int>(label.size());
+  std::vector<std::pair<int, float>> tally;
+  for (int iter = 0; iter < 10; ++iter) {
+    bool changed = false;
+    for (int s = 0; s < num_segments; ++s) {
+      if (label[s] == INT32_MIN) continue;
+      tally.clear();  // (label, weight); a segment has a few neighbours
+      for (const Neighbour& nb : graph[s]) {
+        if (label[nb.other] == INT32_MIN || component[nb.other] != component[s]) continue;
+        const int implied = label[nb.other] - nb.step;
+        auto it = std::find_if(tally.begin(), tally.end(), [&](const auto& t) { return t.first == implied; });
+        if (it == tally.end()) tally.push_back({implied, nb.weight});
+        else it->second += nb.weight;
+      }
+      if (tally.empty()) continue;
+      // The heaviest label, the lowest of equal weights.
+      std::pair<int, float> best = tally.front();
+      float current = 0.f;
+      for (const auto& t : tally) {
+        if (t.second > best.second || (t.second == best.second && t.first < best.first)) best = t;
+        if (t.first == label[s]) current = t.second;
+      }
+      if (best.first != label[s] && best.second > current) {
+        label[s] = best.first;
+        changed = true;
+      }
+    }
+    if (!changed) break;
+  }
+}
+
+// 4. Lines never cross: drops the labelled segments that break the downward order of ids in
+// some column, worst first.
+void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments,
+                      const std::vector<int>& label, std::vector<char>& labelled) {
+  const int width = static_cast<int>(columns.size()), num_segments = static_cast<int>(segments.size());
+  std::vector<int> violations(num_segments);
+  std::vector<int> crossing_columns, still_crossing;
+  // Dropping segments cannot make an ordered column cross, so after the first pass only the
+  // columns that crossed are scanned again.
+  crossing_columns.resize(width);
+  std::iota(crossing_columns.begin(), crossing_columns.end(), 0);
+  for (int pass = 0; pass < 4; ++pass) {
+    std::fill(violations.begin(), violations.end(), 0);
+    still_crossing.clear();
+    for (const int u : crossing_columns) {
+      int prev = -1, prev_label = INT32_MIN;
+      bool crosses = false;
+      for (const Entry& e : columns[u]) {
+        if (!labelled[e.segment]) continue;
+        const int l = label[e.segment];
+        if (prev >= 0 && l <= prev_label) {
+          ++violations[e.segment];
+          ++violations[prev];
+          crosses = true;
+        }
+        prev = e.segment;
+        prev_label = l;
+      }
+      if (crosses) still_crossing.push_back(u);
+    }
+    if (still_crossing.empty()) return;
+    crossing_columns.swap(still_crossing);
+    // Drop the segments whose share of crossing columns is largest (at least one).
+    double worst = 0.0;
+    for (int s = 0; s < num_segments; ++s) {
+      worst = std::max(worst, violations[s] / static_cast<double>(segments[s].peaks.size()));
+    }
+    for (int s = 0; s < num_segments; ++s) {
+      const double share = violations[s] / static_cast<double>(segments[s].peaks.size());
+      if (violations[s] > 0 && share >= 0.5 * worst) labelled[s] = false;
+    }
+  }
+}
+
+// 3. Islands and other components: place each by interpolating, in every column it spans, the
+// labelled lines above and below it; accept when the columns agree.
+// Segments of the main component that the order check dropped are placed one by one; weak and
+// ambiguous ones (dropped, not guessed) are not placed.
+void PlaceIslands(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments,
+                  const LineSpacing& spacing, const LabelOptions& options, const std::vector<char>& weak,
+                  const std::vector<char>& ambiguous, int main_comp, std::vector<int>& label,
+                  std::vector<char>& labelled, std::vector<int>& component) {
+  const int num_segments = static_cast<int>(segments.size());
+  for (int pass = 0; pass < 4; ++pass) {
+    // Group unlabelled segments by component: a component moves as one (its internal relative
+    // labels are already consistent).
+    std::map<int, std::vector<int>> pending;
+    for (int s = 0; s < num_segments; ++s) {
+      // Segments the order check dropped from the skeleton are placed one by one.
+      if (!labelled[s] && !weak[s] && !ambiguous[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
+    }
+    bool placed_any = false;
+    for (auto& [comp, members] : pending) {
+      std::map<int, float> offset_votes;
+      float total = 0.f;
+      int length = 0;
+      for (int s : members) {
+        length += static_cast<int>(segments[s].peaks.size());
+        for (const LinePeak& p : segments[s].peaks) {
+          // The nearest labelled peaks strictly above and below p (the column is sorted by row).
+          const auto& col = columns[p.u];
+          const Entry* above = nullptr;
+          const Entry* below = nullptr;
+          const auto it = FirstAtOrBelow(col, p.v);
+          auto from = it, to = it;  // the peaks from above (or p) down to below (or p)
+          for (auto up = it; up != col.begin();) {
+            --up;
+            if (labelled[up->segment]) {
+              above = &*up;
+              from = up;
+              break;
+            }
+          }
+          for (auto down = it; down != col.end(); ++down) {
+            if (down->v > p.v && labelled[down->segment]) {
+              below = &*down;
+              to = down;
+              break;
+            }
+          }
+          // A nearer surface's rim between them hides an unknown number of lines (as for the
+          // votes): neither the interpolation nor the spacing count holds there. On the clean
+          // head the lips' top line, an island between the nose's last line and the chin,
+          // came out one id off by interpolating over the hidden lip lines.
+          bool rim = false;
+          for (auto q = from; q != to && !rim; ++q) rim = q->rim_below;
+          int candidate = INT32_MIN;
+          if (rim) {
+            // this column votes for nothing
+          } else if (above && below) {
+            const int la = label[above->segment], lb = label[below->segment];
+            if (lb - la < 2) continue;  // no room between them: this column votes for nothing
+            const double t = (p.v - above->v) / (below->v - above->v);
+            const double x = la + t * (lb - la);
+            const int r = static_cast<int>(std::lround(x));
+            if (std::abs(x - r) <= options.max_spacing_residual && r > la && r < lb) candidate = r;
+          } else if (above || below) {
+            const Entry* e = above ? above : below;
+            const int n = above ? spacing.StepsForGap(p.u, e->v, p.v) : -spacing.StepsForGap(p.u, p.v, e->v);
+            if (n != 0) candidate = label[e->segment] + n;
+          }
+          total += 1.f;
+          if (candidate != INT32_MIN) offset_votes[candidate - label[s]] += 1.f;
+        }
+      }
+      if (offset_votes.empty() || length < options.min_island_length_px) continue;
+      auto best = std::max_element(offset_votes.begin(), offset_votes.end(),
+                                   [](const auto& x, const auto& y) { return x.second < y.second; });
+      // Confident: most of the columns that could vote agree, and enough of them.
+      if (best->second < 0.7f * total || best->second < options.min_island_length_px) continue;
+      for (int s : members) {
+        label[s] += best->first;
+        labelled[s] = true;
+        component[s] = main_comp;
+      }
+      placed_any = true;
+    }
+    if (!placed_any) break;
+    EnforceLineOrder(columns, segments, label, labelled);
+  }
+}
+
+// 9. Consensus, finished: a segment keeps its id only where every run gives it the same. A
+// run that agrees on less than half of the labelled peaks has lost the skeleton itself (on the
+// harsh pot at noise seed 4 the run without lost-line counts put every line 20 ids off, its
+// body taken for the top): like a run that finds no top line, it says nothing about single
+// ids. The runs that count agreed on 82-100 % (harsh head, pot and ball, seeds 1-6).
+// Returns, per segment, whether a run that counts gives it another id than line_id.
+std::vector<char> ConsensusDisagreements(const std::vector<int>& line_id, const std::vector<Segment>& segments,
+                                         const std::vector<std::vector<int>>& consensus_ids) {
+  const int num_segments = static_cast<int>(line_id.size());
+auto agreeing_peaks = [&](const std::vector<int>& ids) {
+  size_t agree = 0, all = 0;
+  for (int s = 0; s < num_segments; ++s) {
+    if (line_id[s] < 0) continue;
+    all += segments[s].peaks.size();
+    if (s < static_cast<int>(ids.size()) && ids[s] == line_id[s]) agree += segments[s].peaks.size();
+  }
+  return 2 * agree >= all;
+};
+std::vector<char> disagreed(num_segments, 0);
+for (const std::vector<int>& ids : consensus_ids) {
+  if (!agreeing_peaks(ids)) continue;
+  for (int s = 0; s < num_segments; ++s) {
+    disagreed[s] |= line_id[s] >= 0 && (s >= static_cast<int>(ids.size()) || ids[s] != line_id[s]);
+  }
+}
+  return disagreed;
+}
+
 }  // namespace
 
 Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const LabelOptions& options) {
@@ -1185,25 +1517,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   int width = 0;
   for (const Segment& s : segments) width = std::max(width, s.last_u() + 1);
 
-  // Column index: peaks of every column, top first. Counted first: each column's vector is
-  // allocated once.
-  std::vector<std::vector<Entry>> columns(width);
-  {
-    std::vector<int> counts(width, 0);
-    for (const Segment& s : segments) {
-      for (const LinePeak& p : s.peaks) ++counts[p.u];
-    }
-    for (int u = 0; u < width; ++u) columns[u].reserve(counts[u]);
-  }
-  // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
-  // equal rows stay in the segments' index order, as before.
-  for (const int si : InFirstRowOrder(segments)) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
-  }
-  for (auto& c : columns) {
-    InsertionSort(c.begin(), c.end(),
-                  [](const Entry& a, const Entry& b) { return a.v < b.v || (a.v == b.v && a.segment < b.segment); });
-  }
+  // Column index: peaks of every column, top first.
+  const std::vector<std::vector<Entry>> columns = ColumnIndex(segments, width);
 
   // Reference column (the paper): the column crossing the most segments.
   int ref = 0;
@@ -1213,7 +1528,6 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   result.reference_column = ref;
 
   const LineSpacing spacing(columns, segments, rig, options);
-  auto steps_for_gap = [&](int u, float v_top, float v_bottom) { return spacing.StepsForGap(u, v_top, v_bottom); };
 
   // 1. Votes from every column.
   long single_step_gaps = 0, lost_line_gaps = 0;
@@ -1273,148 +1587,14 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (options.use_lines_between) BoundByLinesBetween(pooled, columns, segments, rig);
   const std::vector<std::vector<Neighbour>> graph = VoteGraph(pooled, rig, num_segments);
 
-  // 2. Maximum spanning forest, the first tree grown from the reference column's longest segment.
-  std::vector<int> label(num_segments, INT32_MIN), component(num_segments, -1);
-  std::vector<int> roots;
-  {
-    int root = -1;
-    for (const Entry& e : columns[ref]) {
-      if (root < 0 || segments[e.segment].peaks.size() > segments[root].peaks.size()) root = e.segment;
-    }
-    std::vector<int> order(num_segments);
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](int a, int b) {
-      return segments[a].peaks.size() > segments[b].peaks.size();
-    });
-    if (root >= 0) order.insert(order.begin(), root);
-    int num_components = 0;
-    for (int start : order) {
-      if (component[start] >= 0) continue;
-      const int comp = num_components++;
-      roots.push_back(start);
-      using Item = std::tuple<float, int, int>;  // weight, segment, label
-      std::priority_queue<Item> queue;
-      queue.push({0.f, start, 0});
-      while (!queue.empty()) {
-        auto [w, s, l] = queue.top();
-        queue.pop();
-        if (component[s] >= 0) continue;
-        component[s] = comp;
-        label[s] = l;
-        for (const Neighbour& nb : graph[s]) {
-          if (component[nb.other] < 0) queue.push({nb.weight, nb.other, l + nb.step});
-        }
-      }
-    }
-  }
-
-  // Global robust refinement: the tree commits to single paths, so one bad vote can carry a
-  // whole region off. Minimise sum_e w_e |L_b - L_a - n_e| over real-valued labels by
-  // iteratively reweighted least squares (an L1 fit: consistent majorities win over sparse wrong
-  // votes along every path, not just the tree's), starting from the tree, then round.
-  {
-    const int num_components = static_cast<int>(roots.size());
-    std::vector<std::vector<int>> members(num_components);
-    for (int s = 0; s < num_segments; ++s) members[component[s]].push_back(s);
-    std::vector<int> local(num_segments, -1);
-    for (int comp = 0; comp < num_components; ++comp) {
-      const auto& m = members[comp];
-      if (m.size() < 3) continue;
-      for (size_t i = 0; i < m.size(); ++i) local[m[i]] = static_cast<int>(i);
-      const int n = static_cast<int>(m.size());
-      Eigen::VectorXd x(n);
-      for (int i = 0; i < n; ++i) x[i] = label[m[i]];
-      const int anchor = local[roots[comp]];
-      // The pattern of the normal equations is the same in every iteration (only the weights
-      // change): the fill-reducing ordering and symbolic analysis are done once.
-      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
-      Eigen::SparseMatrix<double> a(n, n);
-      std::vector<Eigen::Triplet<double>> triplets;
-      std::vector<double*> slot;  // where each triplet's value lands in a, after the first pass
-      for (int iter = 0; iter < 12; ++iter) {
-        triplets.clear();
-        Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
-        for (int i = 0; i < n; ++i) {
-          for (const Neighbour& nb : graph[m[i]]) {
-            const int j = local[nb.other];
-            if (j < 0 || component[nb.other] != comp || j < i) continue;  // each edge once
-            // L_j - L_i = step.
-            const double residual = x[j] - x[i] - nb.step;
-            const double w = nb.weight / std::max(std::abs(residual), 0.05);
-            triplets.emplace_back(i, i, w);
-            triplets.emplace_back(j, j, w);
-            triplets.emplace_back(i, j, -w);
-            triplets.emplace_back(j, i, -w);
-            rhs[j] += w * nb.step;
-            rhs[i] -= w * nb.step;
-          }
-        }
-        // Pin the root (the system is defined up to a constant) and add a tiny pull toward the
-        // current estimate so isolated nodes stay well posed.
-        triplets.emplace_back(anchor, anchor, 1e6);
-        rhs[anchor] += 1e6 * x[anchor];
-        for (int i = 0; i < n; ++i) {
-          triplets.emplace_back(i, i, 1e-6);
-          rhs[i] += 1e-6 * x[i];
-        }
-        if (iter == 0) {
-          a.setFromTriplets(triplets.begin(), triplets.end());
-          for (const auto& t : triplets) slot.push_back(&a.coeffRef(t.row(), t.col()));
-          solver.analyzePattern(a);
-        } else {
-          // Same pattern, new weights: summed into place in the triplets' order, as
-          // setFromTriplets sums duplicates, without its sorting.
-          std::fill(a.valuePtr(), a.valuePtr() + a.nonZeros(), 0.0);
-          for (size_t k = 0; k < triplets.size(); ++k) *slot[k] += triplets[k].value();
-        }
-        solver.factorize(a);
-        if (solver.info() != Eigen::Success) break;
-        const Eigen::VectorXd next = solver.solve(rhs);
-        if (solver.info() != Eigen::Success) break;
-        const double change = (next - x).cwiseAbs().maxCoeff();
-        x = next;
-        if (change < 1e-3) break;
-      }
-      for (int i = 0; i < n; ++i) label[m[i]] = static_cast<int>(std::lround(x[i]));
-      for (int s : m) local[s] = -1;
-    }
-  }
-
-  // Refinement: each segment takes the label its neighbours' votes imply, weighted.
-  std::vector<std::pair<int, float>> tally;
-  auto refine = [&]() {
-    for (int iter = 0; iter < 10; ++iter) {
-      bool changed = false;
-      for (int s = 0; s < num_segments; ++s) {
-        if (label[s] == INT32_MIN) continue;
-        tally.clear();  // (label, weight); a segment has a few neighbours
-        for (const Neighbour& nb : graph[s]) {
-          if (label[nb.other] == INT32_MIN || component[nb.other] != component[s]) continue;
-          const int implied = label[nb.other] - nb.step;
-          auto it = std::find_if(tally.begin(), tally.end(), [&](const auto& t) { return t.first == implied; });
-          if (it == tally.end()) tally.push_back({implied, nb.weight});
-          else it->second += nb.weight;
-        }
-        if (tally.empty()) continue;
-        // The heaviest label, the lowest of equal weights.
-        std::pair<int, float> best = tally.front();
-        float current = 0.f;
-        for (const auto& t : tally) {
-          if (t.second > best.second || (t.second == best.second && t.first < best.first)) best = t;
-          if (t.first == label[s]) current = t.second;
-        }
-        if (best.first != label[s] && best.second > current) {
-          label[s] = best.first;
-          changed = true;
-        }
-      }
-      if (!changed) break;
-    }
-  };
-  refine();
+  // 2. Maximum spanning forest, then the robust fit and the refinement by majority.
+  std::vector<int> label, component, roots;
+  SpanningForest(graph, segments, columns[ref], label, component, roots);
+  FitLabelsRobustly(graph, component, roots, label);
+  RefineByMajority(graph, component, label);
   if (options.move_rigid_blocks) {
     MoveRigidBlocks(graph, component, label);
-    refine();
+    RefineByMajority(graph, component, label);
   }
 
   // Main component: the one of the reference column's root; the others are islands.
@@ -1444,127 +1624,12 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   }
   if (options.drop_unreached_segments) DropUnreachedSegments(graph, component, label, roots.front(), labelled);
 
-  // 4. Lines never cross: drop segments that break the downward order, worst first.
-  std::vector<int> violations(num_segments);
-  std::vector<int> crossing_columns, still_crossing;
-  auto enforce_order = [&]() {
-    // Dropping segments cannot make an ordered column cross, so after the first pass only the
-    // columns that crossed are scanned again.
-    crossing_columns.resize(width);
-    std::iota(crossing_columns.begin(), crossing_columns.end(), 0);
-    for (int pass = 0; pass < 4; ++pass) {
-      std::fill(violations.begin(), violations.end(), 0);
-      still_crossing.clear();
-      for (const int u : crossing_columns) {
-        int prev = -1, prev_label = INT32_MIN;
-        bool crosses = false;
-        for (const Entry& e : columns[u]) {
-          if (!labelled[e.segment]) continue;
-          const int l = label[e.segment];
-          if (prev >= 0 && l <= prev_label) {
-            ++violations[e.segment];
-            ++violations[prev];
-            crosses = true;
-          }
-          prev = e.segment;
-          prev_label = l;
-        }
-        if (crosses) still_crossing.push_back(u);
-      }
-      if (still_crossing.empty()) return;
-      crossing_columns.swap(still_crossing);
-      // Drop the segments whose share of crossing columns is largest (at least one).
-      double worst = 0.0;
-      for (int s = 0; s < num_segments; ++s) {
-        worst = std::max(worst, violations[s] / static_cast<double>(segments[s].peaks.size()));
-      }
-      for (int s = 0; s < num_segments; ++s) {
-        const double share = violations[s] / static_cast<double>(segments[s].peaks.size());
-        if (violations[s] > 0 && share >= 0.5 * worst) labelled[s] = false;
-      }
-    }
-  };
+  // 4. Lines never cross.
+  auto enforce_order = [&]() { EnforceLineOrder(columns, segments, label, labelled); };
   enforce_order();
 
-  // 3. Islands and other components: place each by interpolating, in every column it spans, the
-  // labelled lines above and below it; accept when the columns agree.
-  for (int pass = 0; pass < 4; ++pass) {
-    // Group unlabelled segments by component: a component moves as one (its internal relative
-    // labels are already consistent).
-    std::map<int, std::vector<int>> pending;
-    for (int s = 0; s < num_segments; ++s) {
-      // Segments the order check dropped from the skeleton are placed one by one.
-      if (!labelled[s] && !weak[s] && !ambiguous[s]) pending[component[s] == main_comp ? -1 - s : component[s]].push_back(s);
-    }
-    bool placed_any = false;
-    for (auto& [comp, members] : pending) {
-      std::map<int, float> offset_votes;
-      float total = 0.f;
-      int length = 0;
-      for (int s : members) {
-        length += static_cast<int>(segments[s].peaks.size());
-        for (const LinePeak& p : segments[s].peaks) {
-          // The nearest labelled peaks strictly above and below p (the column is sorted by row).
-          const auto& col = columns[p.u];
-          const Entry* above = nullptr;
-          const Entry* below = nullptr;
-          const auto it = FirstAtOrBelow(col, p.v);
-          auto from = it, to = it;  // the peaks from above (or p) down to below (or p)
-          for (auto up = it; up != col.begin();) {
-            --up;
-            if (labelled[up->segment]) {
-              above = &*up;
-              from = up;
-              break;
-            }
-          }
-          for (auto down = it; down != col.end(); ++down) {
-            if (down->v > p.v && labelled[down->segment]) {
-              below = &*down;
-              to = down;
-              break;
-            }
-          }
-          // A nearer surface's rim between them hides an unknown number of lines (as for the
-          // votes): neither the interpolation nor the spacing count holds there. On the clean
-          // head the lips' top line, an island between the nose's last line and the chin,
-          // came out one id off by interpolating over the hidden lip lines.
-          bool rim = false;
-          for (auto q = from; q != to && !rim; ++q) rim = q->rim_below;
-          int candidate = INT32_MIN;
-          if (rim) {
-            // this column votes for nothing
-          } else if (above && below) {
-            const int la = label[above->segment], lb = label[below->segment];
-            if (lb - la < 2) continue;  // no room between them: this column votes for nothing
-            const double t = (p.v - above->v) / (below->v - above->v);
-            const double x = la + t * (lb - la);
-            const int r = static_cast<int>(std::lround(x));
-            if (std::abs(x - r) <= options.max_spacing_residual && r > la && r < lb) candidate = r;
-          } else if (above || below) {
-            const Entry* e = above ? above : below;
-            const int n = above ? steps_for_gap(p.u, e->v, p.v) : -steps_for_gap(p.u, p.v, e->v);
-            if (n != 0) candidate = label[e->segment] + n;
-          }
-          total += 1.f;
-          if (candidate != INT32_MIN) offset_votes[candidate - label[s]] += 1.f;
-        }
-      }
-      if (offset_votes.empty() || length < options.min_island_length_px) continue;
-      auto best = std::max_element(offset_votes.begin(), offset_votes.end(),
-                                   [](const auto& x, const auto& y) { return x.second < y.second; });
-      // Confident: most of the columns that could vote agree, and enough of them.
-      if (best->second < 0.7f * total || best->second < options.min_island_length_px) continue;
-      for (int s : members) {
-        label[s] += best->first;
-        labelled[s] = true;
-        component[s] = main_comp;
-      }
-      placed_any = true;
-    }
-    if (!placed_any) break;
-    enforce_order();
-  }
+  // 3. Islands and other components.
+  PlaceIslands(columns, segments, spacing, options, weak, ambiguous, main_comp, label, labelled, component);
 
   // 5. Top-most labelled line is line 0 (TopMostLine). A line is only taken as the top one when
   // it has real extent, and one of its segments must span half the minimum extent at least:
@@ -1616,27 +1681,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     int id = labelled[s] ? label[s] - top : -1;
     line_id[s] = id < 0 || id >= result.num_lines_in_rig ? -1 : id;
   }
-  // 9. Consensus, finished: a segment keeps its id only where every run gives it the same. A
-  // run that agrees on less than half of the labelled peaks has lost the skeleton itself (on the
-  // harsh pot at noise seed 4 the run without lost-line counts put every line 20 ids off, its
-  // body taken for the top): like a run that finds no top line, it says nothing about single
-  // ids. The runs that count agreed on 82-100 % (harsh head, pot and ball, seeds 1-6).
-  auto agreeing_peaks = [&](const std::vector<int>& ids) {
-    size_t agree = 0, all = 0;
-    for (int s = 0; s < num_segments; ++s) {
-      if (line_id[s] < 0) continue;
-      all += segments[s].peaks.size();
-      if (s < static_cast<int>(ids.size()) && ids[s] == line_id[s]) agree += segments[s].peaks.size();
-    }
-    return 2 * agree >= all;
-  };
-  std::vector<char> disagreed(num_segments, 0);
-  for (const std::vector<int>& ids : consensus_ids) {
-    if (!agreeing_peaks(ids)) continue;
-    for (int s = 0; s < num_segments; ++s) {
-      disagreed[s] |= line_id[s] >= 0 && (s >= static_cast<int>(ids.size()) || ids[s] != line_id[s]);
-    }
-  }
+  // 9. Consensus, finished.
+  const std::vector<char> disagreed = ConsensusDisagreements(line_id, segments, consensus_ids);
   for (int s = 0; s < num_segments; ++s) {
     if (disagreed[s]) result.consensus_dropped_segments.push_back(s);
     const int id = disagreed[s] ? -1 : line_id[s];
