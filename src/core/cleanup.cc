@@ -29,9 +29,10 @@ void CleanupOptions::Check() const {
   if (max_passes < 0 || max_passes > 20) ThrowUsage("cleanup passes must be 0 to 20");
   if (!(max_edge_mm > 0) || !(max_depth_jump_ratio > 0)) ThrowUsage("mesh limits must be positive");
   if (!(spike_threshold_mm > 0)) ThrowUsage("spike threshold must be positive");
-  if (!(occlusion_depth_step_ratio > 0) || !(edge_trim_px >= 0 && edge_trim_px <= 16) ||
-      !(occlusion_search_px >= 1 && occlusion_search_px <= 64)) {
-    ThrowUsage("occlusion edge limits: depth step positive, trim 0 to 16 px, search 1 to 64 px");
+  // The limits leave room for the defaults scaled to photos 20 times 640 px wide (12800 px).
+  if (!(occlusion_depth_step_ratio > 0) || !(edge_trim_px >= 0 && edge_trim_px <= 64) ||
+      !(occlusion_search_px >= 1 && occlusion_search_px <= 256)) {
+    ThrowUsage("occlusion edge limits: depth step positive, trim 0 to 64 px, search 1 to 256 px");
   }
 }
 

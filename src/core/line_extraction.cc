@@ -27,7 +27,7 @@ void LineExtractionOptions::Check() const {
   if (!(min_albedo_fraction > 0 && min_albedo_fraction <= 1)) ThrowUsage("min albedo fraction must be in (0, 1]");
   if (!(rim_valley_ratio >= 0 && rim_valley_ratio < 1)) ThrowUsage("rim valley ratio must be in [0, 1)");
   if (min_shadow_rows < 1 || min_shadow_rows > 256) ThrowUsage("min shadow rows must be 1 to 256");
-  if (background_half_window_px < 1 || background_half_window_px > 64) ThrowUsage("background window must be 1 to 64 px");
+  if (background_half_window_px < 1 || background_half_window_px > 128) ThrowUsage("background window must be 1 to 128 px");
   if (!(faint_threshold_ratio >= 0 && faint_threshold_ratio <= 1)) ThrowUsage("faint threshold ratio must be in [0, 1]");
   if (!(slope_threshold >= 0) || !(max_line_width_px > 0) || !(max_other_channel_ratio > 0)) {
     ThrowUsage("line extraction options must be positive");

@@ -18,7 +18,7 @@ void SegmentOptions::Check() const {
       !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
       !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || !(min_kink_bend >= 0) ||
       !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || !(min_row_step_px >= 0) ||
-      texture_window_px < 1 || texture_window_px > 16) {
+      texture_window_px < 1 || texture_window_px > 32) {
     ThrowUsage("segment options must be positive");
   }
 }
@@ -669,12 +669,13 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
 // ---------------------------------------------------------------- line tracking (beyond the paper)
 
 void LineTrackingOptions::Check() const {
-  if (!(max_offset_px > 0 && max_offset_px <= 8) || max_extension_px < 0 || max_extension_px > 4096 ||
-      !(max_albedo_ratio == 0 || max_albedo_ratio > 1) || !(min_clearance_px >= 0 && min_clearance_px <= 64) ||
-      lookahead_px < 0 || lookahead_px > 256 || along_half_span_px < 0 || along_half_span_px > 32 ||
+  // The limits leave room for the defaults scaled to photos 20 times 640 px wide (12800 px).
+  if (!(max_offset_px > 0 && max_offset_px <= 32) || max_extension_px < 0 || max_extension_px > 4096 ||
+      !(max_albedo_ratio == 0 || max_albedo_ratio > 1) || !(min_clearance_px >= 0 && min_clearance_px <= 128) ||
+      lookahead_px < 0 || lookahead_px > 256 || along_half_span_px < 0 || along_half_span_px > 64 ||
       max_passed_fragment_px < 0 || max_passed_fragment_px > 4096) {
-    ThrowUsage("line tracking options: offset 0-8 px, extension 0-4096 px, albedo ratio 0 or above 1, "
-               "clearance 0-64 px, lookahead 0-256 px, span along the line 0-32 px, passed fragments 0-4096 px");
+    ThrowUsage("line tracking options: offset 0-32 px, extension 0-4096 px, albedo ratio 0 or above 1, "
+               "clearance 0-128 px, lookahead 0-256 px, span along the line 0-64 px, passed fragments 0-4096 px");
   }
 }
 
