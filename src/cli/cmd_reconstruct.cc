@@ -46,6 +46,8 @@ int RunReconstruct(int argc, char** argv) {
               "60")
       .Option("depth-range", "MIN,MAX", "working volume in mm for the top-most line check; "
               "default: where the whole raster fits in the image")
+      .Option("working-width", "PX", "photos wider than this are reconstructed shrunk to fit (by a whole "
+              "factor; the mesh keeps the full-size texture); 0 = at their own size", false, "2048")
       .Flag("allow-rescale", "resize photos whose size differs from the rig's (not recommended)");
   if (!args.Parse(argc, argv)) return 0;
 
@@ -60,6 +62,7 @@ int RunReconstruct(int argc, char** argv) {
   options.holes.enabled = !args.Has("no-fill-holes");
   options.tracking.enabled = !args.Has("no-line-tracking");
   options.holes.max_gap_px = args.GetDouble("max-gap");
+  options.max_working_width_px = args.GetInt("working-width");
   options.triangulation.sample_step_px = args.Get("sample-step") == "auto" ? 0 : args.GetInt("sample-step");
   if (args.Get("sample-step") != "auto" && options.triangulation.sample_step_px < 1) {
     ThrowUsage("--sample-step must be 1 to 200 px, or auto");
@@ -114,6 +117,11 @@ int RunReconstruct(int argc, char** argv) {
               result.num_lines_found, result.labelling.num_lines_in_rig, result.samples.size(),
               result.cleanup.removed.size(), result.filled.size(), result.mesh.NumVertices(),
               result.mesh.NumFaces(), total_ms);
+  if (result.working_scale != 1.0) {
+    std::printf("reconstructed at %dx%d px (the photos are %dx%d; the mesh keeps the full-size texture)\n",
+                result.peaks.image_size.width, result.peaks.image_size.height, result.photo_size.width,
+                result.photo_size.height);
+  }
   if (result.labelling.loses_lines) {
     // Labelling step 9 dropped what it could not label with confidence: say why the mesh has holes.
     std::printf("the photo loses lines (%.0f %% of the gaps between lines span lost ones: a dim laser?); "

@@ -10,7 +10,7 @@ namespace lasersnap {
 
 void RetainFreedMemory() {
 #if defined(__GLIBC__)
-  // Blocks up to 32 MiB (glibc's largest threshold on 64-bit systems; a 1600x1200 float
+  // Blocks up to 32 MiB (the ceiling of glibc's own adaptive threshold; a 1600x1200 float
   // image is 7.3 MiB) come from the heap, not from mmap; the heap's top is trimmed only once
   // 512 MiB of it are free.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);

@@ -8,6 +8,9 @@
 #include <future>
 #include <memory>
 #include <sstream>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
@@ -16,6 +19,9 @@
 namespace lasersnap {
 
 void ReconstructionOptions::Check() const {
+  if (max_working_width_px != 0 && (max_working_width_px < 640 || max_working_width_px > 12800)) {
+    ThrowUsage("--working-width must be 640 to 12800 px, or 0 (the photos' own size)");
+  }
   extraction.Check();
   segments.Check();
   labels.Check();
@@ -339,9 +345,37 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
 
 }  // namespace
 
+namespace {
+// The widest photo the stages' pixel settings, scaled, stay valid for (20 x 640 px).
+constexpr int kMaxWorkingWidthPx = 12800;
+
+// The working size for photos of `size` (ReconstructionOptions::max_working_width_px): shrunk by
+// the smallest whole factor that fits, or the size itself.
+cv::Size WorkingSize(cv::Size size, int max_working_width) {
+  if (max_working_width <= 0 || size.width <= max_working_width) return size;
+  const int factor = (size.width + max_working_width - 1) / max_working_width;
+  return cv::Size(std::max(1, static_cast<int>(std::lround(static_cast<double>(size.width) / factor))),
+                  std::max(1, static_cast<int>(std::lround(static_cast<double>(size.height) / factor))));
+}
+
+cv::Mat Shrunk(const cv::Mat& image, cv::Size size) {
+  if (image.empty() || image.size() == size) return image;
+  cv::Mat small;
+  cv::resize(image, small, size, 0, 0, cv::INTER_AREA);
+  return small;
+}
+}  // namespace
+
 void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
                            const ReconstructionOptions& options, ProgressSink* progress) {
-  FinishFromLabels(result, texture_bgr, rig, options, progress, nullptr);
+  if (result.working_scale == 1.0) {
+    FinishFromLabels(result, texture_bgr, rig, options, progress, nullptr);
+    return;
+  }
+  // The labels are those of the working photo (Reconstruct shrank the photos).
+  const cv::Size working = result.peaks.image_size;
+  FinishFromLabels(result, Shrunk(texture_bgr, working), RigForImageSize(rig, working), options, progress, nullptr);
+  if (!texture_bgr.empty()) result.mesh.texture_bgr = texture_bgr;
 }
 
 ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int image_width) {
@@ -377,19 +411,14 @@ ReconstructionOptions ScaledToImage(const ReconstructionOptions& options, int im
   return o;
 }
 
-ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, const Rig& rig,
-                                 const ReconstructionOptions& requested, ProgressSink* progress) {
-  requested.Check();
+namespace {
+// Reconstruct's stages on photos of the rig's size (checked by the caller); result may already
+// hold the working size's fields and the downscaling's time.
+void ReconstructAtSize(ReconstructionResult& result, const cv::Mat& laser_bgr, const cv::Mat& texture_bgr,
+                       const Rig& rig, const ReconstructionOptions& requested, ProgressSink* progress) {
   const ReconstructionOptions options = requested.scale_pixel_settings_to_image
                                             ? ScaledToImage(requested, laser_bgr.cols)
                                             : requested;
-  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs the elevation angles");
-  const cv::Size rig_size(rig.camera.image_width, rig.camera.image_height);
-  if (laser_bgr.size() != rig_size) ThrowBadInput("laser photo size differs from the rig's image size");
-  if (!texture_bgr.empty() && texture_bgr.size() != rig_size) {
-    ThrowBadInput("texture photo size differs from the rig's image size");
-  }
-  ReconstructionResult result;
   StageTimer timer(result);
   ReportProgress(progress, 0.0, "extract lines");
   timer.Run("extract lines", [&] { result.peaks = ExtractLinePeaks(laser_bgr, options.extraction, texture_bgr); });
@@ -427,6 +456,40 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   }
   result.num_lines_found = static_cast<int>(std::count(seen.begin(), seen.end(), true));
   FinishFromLabels(result, texture_bgr, rig, requested, progress, &started);  // scales itself
+}
+
+}  // namespace
+
+ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, const Rig& rig,
+                                 const ReconstructionOptions& requested, ProgressSink* progress) {
+  requested.Check();
+  if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs the elevation angles");
+  const cv::Size rig_size(rig.camera.image_width, rig.camera.image_height);
+  if (laser_bgr.size() != rig_size) ThrowBadInput("laser photo size differs from the rig's image size");
+  if (!texture_bgr.empty() && texture_bgr.size() != rig_size) {
+    ThrowBadInput("texture photo size differs from the rig's image size");
+  }
+  ReconstructionResult result;
+  result.photo_size = laser_bgr.size();
+  const cv::Size working = WorkingSize(laser_bgr.size(), requested.max_working_width_px);
+  if (working.width > kMaxWorkingWidthPx) {
+    ThrowBadInput("the photos are " + std::to_string(working.width) + " px wide; reconstruction runs on photos up to " +
+                  std::to_string(kMaxWorkingWidthPx) + " px wide (set a working width, or calibrate at a lower resolution)");
+  }
+  if (working == laser_bgr.size()) {
+    ReconstructAtSize(result, laser_bgr, texture_bgr, rig, requested, progress);
+    return result;
+  }
+  // A large photo: the stages run on a shrunk copy, the mesh keeps the full-size texture (its
+  // texture coordinates are fractions of the photo, the same at either size).
+  cv::Mat laser_small, texture_small;
+  StageTimer(result).Run("downscale", [&] {
+    laser_small = Shrunk(laser_bgr, working);
+    texture_small = Shrunk(texture_bgr, working);
+  });
+  result.working_scale = static_cast<double>(working.width) / laser_bgr.cols;
+  ReconstructAtSize(result, laser_small, texture_small, RigForImageSize(rig, working), requested, progress);
+  if (!texture_bgr.empty()) result.mesh.texture_bgr = texture_bgr;
   return result;
 }
 
@@ -435,8 +498,12 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out.setf(std::ios::fixed);
   out.precision(3);
   out << "{\n";
-  out << "  \"image_width\": " << r.peaks.image_size.width << ",\n";
-  out << "  \"image_height\": " << r.peaks.image_size.height << ",\n";
+  // The photos' size, and the size the stages ran at (ReconstructionOptions::max_working_width_px).
+  const cv::Size photo = r.photo_size.empty() ? r.peaks.image_size : r.photo_size;
+  out << "  \"image_width\": " << photo.width << ",\n";
+  out << "  \"image_height\": " << photo.height << ",\n";
+  out << "  \"working_width\": " << r.peaks.image_size.width << ",\n";
+  out << "  \"working_height\": " << r.peaks.image_size.height << ",\n";
   out << "  \"threshold\": " << r.peaks.threshold_used << ",\n";
   out << "  \"peaks\": " << r.peaks.Count() << ",\n";
   out << "  \"segments\": " << r.segments.size() << ",\n";

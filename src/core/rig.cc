@@ -158,16 +158,24 @@ Rig MakePrototypeRig() {
   return rig;
 }
 
+Rig RigForImageSize(const Rig& rig, cv::Size size) {
+  Rig resized = rig;
+  const double sx = static_cast<double>(size.width) / rig.camera.image_width;
+  const double sy = static_cast<double>(size.height) / rig.camera.image_height;
+  resized.camera.image_width = size.width;
+  resized.camera.image_height = size.height;
+  cv::Matx33d& k = resized.camera.camera_matrix;
+  k(0, 0) *= sx;
+  k(0, 1) *= sx;
+  k(1, 1) *= sy;
+  k(0, 2) = (k(0, 2) + 0.5) * sx - 0.5;
+  k(1, 2) = (k(1, 2) + 0.5) * sy - 0.5;
+  return resized;
+}
+
 Rig MakePrototypeRig(int image_width) {
-  Rig rig = MakePrototypeRig();
   const double s = image_width / 640.0;
-  rig.camera.image_width = image_width;
-  rig.camera.image_height = static_cast<int>(std::lround(480 * s));
-  rig.camera.camera_matrix(0, 0) *= s;
-  rig.camera.camera_matrix(1, 1) *= s;
-  rig.camera.camera_matrix(0, 2) = (rig.camera.camera_matrix(0, 2) + 0.5) * s - 0.5;
-  rig.camera.camera_matrix(1, 2) = (rig.camera.camera_matrix(1, 2) + 0.5) * s - 0.5;
-  return rig;
+  return RigForImageSize(MakePrototypeRig(), cv::Size(image_width, static_cast<int>(std::lround(480 * s))));
 }
 
 }  // namespace lasersnap

@@ -107,7 +107,10 @@ void ImageView::SetPlaceholderText(const QString& text) {
 }
 
 void ImageView::SetImage(const QImage& image) {
-  if (image.size() != image_size_) ClearOverlays();
+  if (image.size() != image_size_) {
+    ClearOverlays();
+    overlay_size_ = image.size();
+  }
   image_size_ = image.size();
   photo_->setPixmap(QPixmap::fromImage(image));
   placeholder_->setVisible(image.isNull());
@@ -126,8 +129,18 @@ void ImageView::ClearLayer(Overlay overlay) {
   counts_[static_cast<int>(overlay)] = 0;
 }
 
+void ImageView::SetOverlaySize(const QSize& size) {
+  if (size == overlay_size_) return;
+  ClearOverlays();
+  overlay_size_ = size;
+}
+
 void ImageView::AddToLayer(Overlay overlay, QGraphicsItem* item, int elements) {
   const int i = static_cast<int>(overlay);
+  // Overlays of a working size drawn on the full photo: pixel centres scale about the corner.
+  if (!overlay_size_.isEmpty() && overlay_size_ != image_size_) {
+    item->setScale(item->scale() * image_size_.width() / overlay_size_.width());
+  }
   item->setZValue(10 + i);
   // Repaints (hover, scrolling) reuse a pixmap of the item until the zoom changes.
   item->setCacheMode(QGraphicsItem::DeviceCoordinateCache);
@@ -221,7 +234,7 @@ void ImageView::SetReferenceColumn(int u) {
   if (u < 0 || image_size_.isEmpty()) return;
   QPainterPath path;
   path.moveTo(u + 0.5, 0);
-  path.lineTo(u + 0.5, image_size_.height());
+  path.lineTo(u + 0.5, overlay_size_.height());
   auto* item = new QGraphicsPathItem(path);
   item->setPen(CosmeticPen(OverlayColor(Overlay::kReferenceColumn), 1.5, Qt::DashLine));
   item->setToolTip(QStringLiteral("reference column u = %1").arg(u));
@@ -265,7 +278,7 @@ QGraphicsPixmapItem* MarkerLayer(const QSize& image_size, const std::vector<Samp
 void ImageView::SetFilledSamples(const std::vector<Sample3D>& samples) {
   ClearLayer(Overlay::kFilled);
   if (image_size_.isEmpty()) return;
-  AddToLayer(Overlay::kFilled, MarkerLayer(image_size_, samples, OverlayColor(Overlay::kFilled), false),
+  AddToLayer(Overlay::kFilled, MarkerLayer(overlay_size_, samples, OverlayColor(Overlay::kFilled), false),
              static_cast<int>(samples.size()));
 }
 
@@ -273,7 +286,7 @@ void ImageView::SetRemovedOutliers(const std::vector<Sample3D>& samples) {
   ClearLayer(Overlay::kOutliers);
   if (image_size_.isEmpty()) return;
   AddToLayer(Overlay::kOutliers,
-             MarkerLayer(image_size_, samples, OverlayColor(Overlay::kOutliers), true),
+             MarkerLayer(overlay_size_, samples, OverlayColor(Overlay::kOutliers), true),
              static_cast<int>(samples.size()));
 }
 
@@ -363,6 +376,12 @@ bool ImageView::IsOverlayVisible(Overlay overlay) const {
 
 int ImageView::OverlayElementCount(Overlay overlay) const {
   return counts_[static_cast<int>(overlay)];
+}
+
+QRectF ImageView::OverlayBounds(Overlay overlay) const {
+  QRectF bounds;
+  for (const QGraphicsItem* item : layers_[static_cast<int>(overlay)]) bounds |= item->sceneBoundingRect();
+  return bounds;
 }
 
 void ImageView::FitToWindow() {

@@ -41,6 +41,10 @@ class ImageView : public QGraphicsView {
   void SetPlaceholderText(const QString& text);
 
   void ClearOverlays();
+  // The size of the photo the overlays' pixel positions refer to: a reconstruction's working
+  // size (ReconstructionResult::working_scale), drawn scaled onto the shown photo. The shown
+  // photo's own size until set; a new size clears the overlays.
+  void SetOverlaySize(const QSize& size);
   void SetPeaks(const LinePeaks& peaks);
   void SetSegments(const std::vector<Segment>& segments);
   void SetReferenceColumn(int u);
@@ -61,6 +65,8 @@ class ImageView : public QGraphicsView {
   bool IsOverlayVisible(Overlay overlay) const;
   // Number of elements drawn by an overlay (peaks, segments, ...), for the legend and tests.
   int OverlayElementCount(Overlay overlay) const;
+  // Where an overlay is drawn, in the shown photo's pixels (scene coordinates), for tests.
+  QRectF OverlayBounds(Overlay overlay) const;
 
   void FitToWindow();
   void ZoomBy(double factor);
@@ -83,6 +89,7 @@ class ImageView : public QGraphicsView {
   QGraphicsPixmapItem* photo_ = nullptr;
   QGraphicsSimpleTextItem* placeholder_ = nullptr;
   QSize image_size_;
+  QSize overlay_size_;  // see SetOverlaySize
   std::array<std::vector<QGraphicsItem*>, kNumOverlays> layers_;
   std::array<int, kNumOverlays> counts_{};
   std::array<bool, kNumOverlays> visible_{};

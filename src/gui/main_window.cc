@@ -812,6 +812,7 @@ void MainWindow::ClearResult() {
 
 void MainWindow::UpdateOverlays() {
   if (!result_) return;
+  laser_view_->SetOverlaySize(QSize(result_->peaks.image_size.width, result_->peaks.image_size.height));
   laser_view_->SetPeaks(result_->peaks);
   laser_view_->SetSegments(result_->segments);
   laser_view_->SetReferenceColumn(result_->labelling.reference_column);
@@ -860,6 +861,14 @@ void MainWindow::UpdateSummary() {
           .arg(r.filled.size())
           .arg(r.mesh.NumVertices())
           .arg(r.mesh.NumFaces());
+  if (r.working_scale != 1.0) {
+    html += tr("<p>Reconstructed at %1 x %2 px (the photos are %3 x %4; the mesh keeps the full-size "
+               "texture).</p>")
+                .arg(r.peaks.image_size.width)
+                .arg(r.peaks.image_size.height)
+                .arg(r.photo_size.width)
+                .arg(r.photo_size.height);
+  }
   if (r.labelling.loses_lines) {
     // Labelling step 9 dropped what it could not label with confidence: say why the mesh has
     // holes, above the timings, where it is seen.

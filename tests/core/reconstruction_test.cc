@@ -1064,5 +1064,80 @@ TEST(Reconstruction, HeadAt1280KeepsItsLipsOnTheirIdsUnderHarshImaging) {
   }
 }
 
+TEST(Reconstruction, AConsumerCamerasPhotoIsReconstructedAtAWorkingSize) {
+  // A 12 MP camera's 4000 x 3000 photo: the laser sheets' lines are 14 px wide, and at that size
+  // the paper's 3-pixel Gaussian leaves the speckle on their tops. Shrunk to 2000 x 1500 (area
+  // averaging) the stages see lines like those they are tuned on; measured (realistic head):
+  // > 4 mm 0.013 %, coverage 93.6 %, 72 ms, against 0.31 %, 81.0 % and 200 ms at the full size.
+  const auto scene = sim::MakeScene("head");
+  const sim::RasterShot shot = RenderShot(*scene, "realistic", 1, 4000, 1);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  EXPECT_EQ(r.photo_size, cv::Size(4000, 3000));
+  EXPECT_EQ(r.peaks.image_size, cv::Size(2000, 1500));
+  EXPECT_DOUBLE_EQ(r.working_scale, 0.5);
+  EXPECT_EQ(r.mesh.texture_bgr.size(), cv::Size(4000, 3000));  // the full-size texture
+  EXPECT_EQ(r.stage_ms.front().first, "downscale");
+  EXPECT_EQ(r.num_lines_found, 60);
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  EXPECT_LE(stats.fraction_over_threshold, 0.002);
+  EXPECT_LE(stats.rms_inliers_mm, 0.4);
+  const double coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+  EXPECT_GE(coverage, 0.90);
+  // Samples are pixels of the working photo; texture coordinates are fractions of the photo.
+  EXPECT_GE(IdAccuracy(r, *scene, RigForImageSize(shot.rig, r.peaks.image_size)), 0.995);
+  EXPECT_LE(TexcoordError(r.mesh, *scene, shot.rig), 0.5);
+  const std::string json = ReconstructionReportJson(r);
+  EXPECT_NE(json.find("\"image_width\": 4000"), std::string::npos);
+  EXPECT_NE(json.find("\"working_width\": 2000"), std::string::npos);
+  // The same photos at their own size.
+  ReconstructionOptions own_size;
+  own_size.max_working_width_px = 0;
+  const ReconstructionResult full = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, own_size);
+  EXPECT_EQ(full.working_scale, 1.0);
+  EXPECT_LT(sim::MeshCoverage(full.mesh, shot, shot.rig) + 0.05, coverage);
+  std::printf("4000x3000 head realistic: > 4 mm %.3f %%, coverage %.2f %% (own size %.2f %%)\n",
+              100 * stats.fraction_over_threshold, 100 * coverage, 100 * sim::MeshCoverage(full.mesh, shot, shot.rig));
+}
+
+TEST(Reconstruction, PixelSettingsStayValidUpTo12800Px) {
+  // Scaled to photos 6.25 times wider than 640 px (4000 px), the occlusion search left its
+  // range and every reconstruction at a camera's own size threw a usage error.
+  for (const int width : {4000, 6000, 8000, 12800}) {
+    EXPECT_NO_THROW(ScaledToImage(ReconstructionOptions{}, width).Check()) << width;
+  }
+  // Wider photos at their own size are refused with a clear message, before any work.
+  const cv::Size size(12801, 2);
+  const Rig rig = RigForImageSize(MakePrototypeRig(), size);
+  const cv::Mat photo(size, CV_8UC3, cv::Scalar::all(0));
+  ReconstructionOptions own_size;
+  own_size.max_working_width_px = 0;
+  try {
+    Reconstruct(photo, photo, rig, own_size);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("12800 px"), std::string::npos) << e.what();
+  }
+  // Shrunk to a working size, they are reconstructed (here: no lines in a black photo).
+  try {
+    Reconstruct(photo, photo, rig, ReconstructionOptions{});
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kNothingToReconstruct) << e.what();
+  }
+}
+
+TEST(Rig, RigForImageSizeMapsPixelCentres) {
+  const Rig rig = MakePrototypeRig();
+  const Rig half = RigForImageSize(rig, cv::Size(320, 240));
+  // A point's projection moves with cv::resize's pixel-centre mapping: (u + 0.5) / 2 - 0.5.
+  const std::vector<cv::Point3d> point{{30.0, -20.0, 450.0}};
+  const cv::Point2d full_px = ProjectToPixels(point, rig.camera)[0], half_px = ProjectToPixels(point, half.camera)[0];
+  EXPECT_NEAR(half_px.x, (full_px.x + 0.5) / 2 - 0.5, 1e-9);
+  EXPECT_NEAR(half_px.y, (full_px.y + 0.5) / 2 - 0.5, 1e-9);
+  EXPECT_EQ(half.raster->elevation_angles_deg, rig.raster->elevation_angles_deg);
+  EXPECT_EQ(MakePrototypeRig(1280).camera.camera_matrix, RigForImageSize(rig, cv::Size(1280, 960)).camera.camera_matrix);
+}
+
 }  // namespace
 }  // namespace lasersnap

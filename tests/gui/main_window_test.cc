@@ -559,6 +559,45 @@ class MainWindowTest : public QObject {
     QCOMPARE(window_->viewport()->NumCells(), static_cast<long long>(reference_.mesh.NumFaces()));
   }
 
+  void aCameraSizedPairIsShownWithItsOverlaysInPlace() {
+    // A 2560x1920 pair is reconstructed at 1280x960 (ReconstructionOptions::max_working_width_px);
+    // the overlays, in the working photo's pixels, are drawn over the full-size photo.
+    const fs::path dir = scratch_ / "head_2560";
+    {
+      sim::ImagingOptions imaging = sim::RealisticImaging();
+      imaging.supersample = 1;
+      sim::WriteRasterShot(sim::RenderRasterShot(*scene_, MakePrototypeRig(2560), imaging), dir);
+    }
+    QSignalSpy spy(window_.get(), &MainWindow::jobFinished);
+    QVERIFY(window_->OpenFolder(QString::fromStdString(dir.string())));
+    const JobOutcome outcome = WaitForJob(window_.get(), spy);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    const ReconstructionResult& r = *window_->result();
+    QCOMPARE(r.working_scale, 0.5);
+    QCOMPARE(r.peaks.image_size, cv::Size(1280, 960));
+    ImageView* view = window_->laser_view();
+    QCOMPARE(view->image_size(), QSize(2560, 1920));
+    // The peaks' layer spans the full photo; the reference column sits at its photo column.
+    const QRectF peaks = view->OverlayBounds(Overlay::kPeaks);
+    QVERIFY2(std::abs(peaks.width() - 2560) < 2 && std::abs(peaks.height() - 1920) < 2,
+             qPrintable(QStringLiteral("%1 x %2").arg(peaks.width()).arg(peaks.height())));
+    const QRectF ref = view->OverlayBounds(Overlay::kReferenceColumn);
+    QVERIFY2(std::abs(ref.center().x() - 2 * (r.labelling.reference_column + 0.5)) < 1.5,
+             qPrintable(QStringLiteral("%1 vs column %2").arg(ref.center().x()).arg(r.labelling.reference_column)));
+    QVERIFY(std::abs(ref.height() - 1920) < 4);
+    QVERIFY(window_->viewport()->NumCells() > 5000);
+    window_->tabs()->setCurrentIndex(MainWindow::kLaserTab);
+    view->FitToWindow();
+    view->ZoomBy(6.0);
+    view->centerOn(1150, 1000);  // the nose's left flank
+    QTest::qWait(100);
+    test::SaveScreenshot(window_.get(), "main_laser_overlays_camera_size");
+    // Back to the 640x480 pair for the tests that follow.
+    spy.clear();
+    QVERIFY(window_->OpenFolder(QString::fromStdString(pair_dir_.string())));
+    WaitForJob(window_.get(), spy);
+  }
+
   void captureDockTakesAndOpensAPair() {
     // The simulated camera + raster controller of hw/capture.h, wired by their flash signal.
     CapturePanel* panel = window_->capture_panel();

@@ -500,6 +500,14 @@ struct ReconstructionOptions {
   // Pixel-valued settings are given for a 640-pixel-wide photo (the paper's camera) and scaled
   // by width / 640 for larger photos, where lines, gaps and jumps are proportionally wider.
   bool scale_pixel_settings_to_image = true;
+  // Photos wider than this are reconstructed at a working size: shrunk by the smallest whole
+  // factor that brings them within it (area averaging), with the rig's intrinsics scaled to
+  // match; the mesh keeps the photo's full-size texture. The stages are tuned and measured at
+  // 640-1920 px: a 12 MP camera's 4000 x 3000 photo at its own size, with the paper's 3-pixel
+  // Gaussian on lines 14 px wide, lost ids under speckle (realistic head: > 4 mm 0.31 %,
+  // coverage 81 %); at 2000 x 1500, none (0.00 %, 92.6 %) and in half the time. 0 = always
+  // the photo's own size.
+  int max_working_width_px = 2048;
   LineExtractionOptions extraction;
   SegmentOptions segments;
   LabelOptions labels;
@@ -522,6 +530,12 @@ struct ReconstructionResult {
   std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
   int num_lines_found = 0;
   size_t num_tracked_peaks = 0;  // faint candidates line tracking added to labelled segments
+  // The photos' size, and the working size's share of it (ReconstructionOptions::
+  // max_working_width_px; 1 = reconstructed at the photos' size). The pixel positions in peaks,
+  // segments and samples are in the working photo (peaks.image_size): a photo pixel (u, v) is
+  // at ((u + 0.5) s - 0.5, (v + 0.5) s - 0.5) there, s = working_scale.
+  cv::Size photo_size;
+  double working_scale = 1.0;
 };
 
 // The options with every pixel-valued setting multiplied by image_width / 640 (at least 1), and

@@ -71,6 +71,12 @@ cv::Mat RotateImageCw(const cv::Mat& image, int rotation_cw_deg);
 cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::string& what,
                            bool allow_rescale = false);
 
+// The rig for the same photos resized to `size` (cv::resize's pixel-centre mapping: a pixel
+// (u, v) lands at ((u + 0.5) sx - 0.5, (v + 0.5) sy - 0.5), sx = size.width / image_width): the
+// focal lengths and the principal point scaled to match, the distortion (in normalised
+// coordinates) and the raster unchanged.
+Rig RigForImageSize(const Rig& rig, cv::Size size);
+
 // The default rig modelled on the paper's prototype (issue 2): 640x480, horizontal field of
 // view 33.6 degrees, baseline 105 mm, 60 planes whose lines stay in the image from 35 to 55 cm.
 Rig MakePrototypeRig();
