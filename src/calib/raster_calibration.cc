@@ -117,9 +117,11 @@ void WallLineOptions::Check() const {
   if (expected_lines && *expected_lines < 1) ThrowUsage("--num-lines must be at least 1");
 }
 
-WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& fit_camera,
-                                bool normalized, double axis_x, const WallLineOptions& options,
-                                const std::string& what) {
+namespace {
+// FitWallLinesFromPeaks on peaks of a photo shrunk to working_scale of its height: the messages
+// give the photo's rows (the lines themselves stay in the working photo's pixels).
+WallLines FitWallLines(const LinePeaks& peaks, const CameraIntrinsics& fit_camera, bool normalized, double axis_x,
+                       const WallLineOptions& options, const std::string& what, double working_scale) {
   options.Check();
   WallLines out;
   out.image_size = peaks.image_size;
@@ -339,9 +341,10 @@ WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& 
         const WallLine& b = out.lines[static_cast<size_t>(i + 1)];
         ThrowNothingToReconstruct(
             what + ": a laser line is missing between lines " + std::to_string(i) + " and " +
-            std::to_string(i + 1) + " (rows " + Fixed(a.v_at_axis_px, 1) + " and " + Fixed(b.v_at_axis_px, 1) +
-            " px, spacing " + Fixed(spacing[static_cast<size_t>(i)] * unit_px, 1) + " px where about " +
-            Fixed(expected * unit_px, 1) +
+            std::to_string(i + 1) + " (rows " + Fixed((a.v_at_axis_px + 0.5) / working_scale - 0.5, 1) + " and " +
+            Fixed((b.v_at_axis_px + 0.5) / working_scale - 0.5, 1) + " px, spacing " +
+            Fixed(spacing[static_cast<size_t>(i)] * unit_px / working_scale, 1) + " px where about " +
+            Fixed(expected * unit_px / working_scale, 1) +
             " px is expected); the angles would be assigned to the wrong planes: retake the photo with every line visible");
       }
     }
@@ -352,6 +355,13 @@ WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& 
                               "; the top-most or bottom-most line is probably outside the photo: move the wall");
   }
   return out;
+}
+}  // namespace
+
+WallLines FitWallLinesFromPeaks(const LinePeaks& peaks, const CameraIntrinsics& fit_camera,
+                                bool normalized, double axis_x, const WallLineOptions& options,
+                                const std::string& what) {
+  return FitWallLines(peaks, fit_camera, normalized, axis_x, options, what, 1.0);
 }
 
 LinePeaks FindWallPeaks(const cv::Mat& wall_bgr, const WallLineOptions& options) {
@@ -479,29 +489,96 @@ void CheckWallImage(const cv::Mat& wall_bgr, cv::Size expected, const std::strin
 }
 }  // namespace
 
-WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
-                        const WallLineOptions& options, const std::string& what) {
-  options.Check();
-  CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
+namespace {
+// The wall's peak finder and fits work in pixels tuned at 640 px (the valleys' window, the
+// 3-pixel Gaussian, the peaks' distance to a line): they hold up to 1600 px (measured on the
+// virtual rig's wall at 640-1600 px: all 60 lines, angles within 0.0005 deg RMS of the truth),
+// while at 1920 px a line went missing and at 2560 px none was found. Wider photos are shrunk
+// by the smallest whole factor that fits, and the lines mapped back to the photo's pixels.
+constexpr int kMaxWallWorkingWidthPx = 1600;
+
+cv::Size WallWorkingSize(cv::Size size) {
+  if (size.width <= kMaxWallWorkingWidthPx) return size;
+  const int factor = (size.width + kMaxWallWorkingWidthPx - 1) / kMaxWallWorkingWidthPx;
+  return cv::Size(static_cast<int>(std::lround(static_cast<double>(size.width) / factor)),
+                  static_cast<int>(std::lround(static_cast<double>(size.height) / factor)));
+}
+
+// Lines found on a photo shrunk to (sx, sy) of its width and height, in the photo's pixels: a
+// working pixel (x, y) is at ((x + 0.5) / sx - 0.5, (y + 0.5) / sy - 0.5) there (cv::resize's
+// pixel centres; sx and sy differ when the size does not divide). Normalised fits are the same
+// at either size; pixel fits (the ruler path) are remapped term by term.
+void ToPhotoPixels(WallLines& lines, cv::Size photo_size, double sx, double sy) {
+  auto px = [sx](double x) { return (x + 0.5) / sx - 0.5; };
+  auto py = [sy](double y) { return (y + 0.5) / sy - 0.5; };
+  auto point = [&](const cv::Point2f& p) { return cv::Point2f(static_cast<float>(px(p.x)), static_cast<float>(py(p.y))); };
+  lines.image_size = photo_size;
+  if (lines.normalized) {
+    lines.fit_unit_px /= sy;
+  } else {
+    lines.axis_x = px(lines.axis_x);
+  }
+  for (WallLine& line : lines.lines) {
+    for (cv::Point2f& p : line.inliers_px) p = point(p);
+    for (cv::Point2f& p : line.outliers_px) p = point(p);
+    if (!lines.normalized) {
+      // y = sum c_k t^k with t = (x - centre) / scale, in working pixels on both axes.
+      for (size_t k = 0; k < line.fit_coeffs.size(); ++k) line.fit_coeffs[k] /= sy;
+      if (!line.fit_coeffs.empty()) line.fit_coeffs[0] += 0.5 / sy - 0.5;
+      line.fit_centre = px(line.fit_centre);
+      line.fit_scale /= sx;
+      line.y_at_axis = py(line.y_at_axis);
+    }
+    line.v_at_axis_px = py(line.v_at_axis_px);
+    line.residual_rms_px /= sy;
+  }
+}
+
+// Peaks of the wall photo (of the working size), refined as the options ask.
+LinePeaks WallPeaks(const cv::Mat& wall_bgr, const WallLineOptions& options, const std::string& what) {
   LinePeaks peaks =
       options.use_core_peak_finder ? ExtractLinePeaks(wall_bgr, options.extraction) : FindWallPeaks(wall_bgr, options);
   if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
   if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
-  return FitWallLinesFromPeaks(peaks, camera, true, 0.0, options, what);
+  return peaks;
+}
+
+cv::Mat ShrunkWall(const cv::Mat& wall_bgr, cv::Size size) {
+  if (size == wall_bgr.size()) return wall_bgr;
+  cv::Mat small;
+  cv::resize(wall_bgr, small, size, 0, 0, cv::INTER_AREA);
+  return small;
+}
+}  // namespace
+
+WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
+                        const WallLineOptions& options, const std::string& what) {
+  options.Check();
+  CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
+  const cv::Size working = WallWorkingSize(wall_bgr.size());
+  const double sx = static_cast<double>(working.width) / wall_bgr.cols;
+  const double sy = static_cast<double>(working.height) / wall_bgr.rows;
+  const CameraIntrinsics working_camera = IntrinsicsForImageSize(camera, working);
+  WallLines lines = FitWallLines(WallPeaks(ShrunkWall(wall_bgr, working), options, what), working_camera, true, 0.0,
+                                 options, what, sy);
+  if (working != wall_bgr.size()) ToPhotoPixels(lines, wall_bgr.size(), sx, sy);
+  return lines;
 }
 
 WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(), what);
-  LinePeaks peaks =
-      options.use_core_peak_finder ? ExtractLinePeaks(wall_bgr, options.extraction) : FindWallPeaks(wall_bgr, options);
-  if (peaks.Count() == 0) ThrowNothingToReconstruct(what + ": no laser line found (is the laser on?)");
-  if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
+  const cv::Size working = WallWorkingSize(wall_bgr.size());
+  const double sx = static_cast<double>(working.width) / wall_bgr.cols;
+  const double sy = static_cast<double>(working.height) / wall_bgr.rows;
   CameraIntrinsics identity;
-  identity.image_width = wall_bgr.cols;
-  identity.image_height = wall_bgr.rows;
-  return FitWallLinesFromPeaks(peaks, identity, false, axis_column_px, options, what);
+  identity.image_width = working.width;
+  identity.image_height = working.height;
+  WallLines lines = FitWallLines(WallPeaks(ShrunkWall(wall_bgr, working), options, what), identity, false,
+                                 (axis_column_px + 0.5) * sx - 0.5, options, what, sy);
+  if (working != wall_bgr.size()) ToPhotoPixels(lines, wall_bgr.size(), sx, sy);
+  return lines;
 }
 
 void RulerMarks::Check() const {

@@ -158,18 +158,24 @@ Rig MakePrototypeRig() {
   return rig;
 }
 
-Rig RigForImageSize(const Rig& rig, cv::Size size) {
-  Rig resized = rig;
-  const double sx = static_cast<double>(size.width) / rig.camera.image_width;
-  const double sy = static_cast<double>(size.height) / rig.camera.image_height;
-  resized.camera.image_width = size.width;
-  resized.camera.image_height = size.height;
-  cv::Matx33d& k = resized.camera.camera_matrix;
+CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size size) {
+  CameraIntrinsics resized = camera;
+  const double sx = static_cast<double>(size.width) / camera.image_width;
+  const double sy = static_cast<double>(size.height) / camera.image_height;
+  resized.image_width = size.width;
+  resized.image_height = size.height;
+  cv::Matx33d& k = resized.camera_matrix;
   k(0, 0) *= sx;
   k(0, 1) *= sx;
   k(1, 1) *= sy;
   k(0, 2) = (k(0, 2) + 0.5) * sx - 0.5;
   k(1, 2) = (k(1, 2) + 0.5) * sy - 0.5;
+  return resized;
+}
+
+Rig RigForImageSize(const Rig& rig, cv::Size size) {
+  Rig resized = rig;
+  resized.camera = IntrinsicsForImageSize(rig.camera, size);
   return resized;
 }
 

@@ -184,6 +184,53 @@ TEST(RasterCalibration, TooFewLinesAndWrongCountAreReported) {
   EXPECT_THROW(calib::FindWallLines(photo60.shot.laser_bgr, photo60.shot.rig.camera, options), Error);
 }
 
+TEST(RasterCalibration, ACamerasFullSizeWallPhotoIsMeasuredShrunk) {
+  // A 12 MP camera's wall photo (4000x3000 px): lines 14 px wide, 30 px apart. The wall finder's
+  // pixel settings (the valleys' window, the 3-pixel Gaussian) hold to 1600 px; at 1920 px a
+  // line went missing and at 2560 px none was found. Wider photos are measured shrunk by a
+  // whole factor (here 3) and the lines mapped back to the photo's pixels.
+  const Rig truth = MakePrototypeRig(4000);
+  sim::ImagingOptions opt = sim::RealisticImaging();
+  opt.supersample = 1;
+  opt.seed = 4;
+  opt.distortion = kMildDistortion;
+  const double z = 450.0;
+  const sim::WallPhoto photo = sim::RenderWallPhoto(truth, z, opt);
+  const calib::WallLines lines = calib::FindWallLines(photo.shot.laser_bgr, photo.shot.rig.camera);
+  ASSERT_EQ(lines.lines.size(), 60u);
+  EXPECT_EQ(lines.image_size, cv::Size(4000, 3000));
+  EXPECT_NEAR(lines.fit_unit_px, photo.shot.rig.camera.fy(), 1e-6);
+  double worst_row = 0.0, widest = 0.0;
+  for (size_t i = 0; i < lines.lines.size(); ++i) {
+    worst_row = std::max(worst_row, std::abs(lines.lines[i].v_at_axis_px - photo.line_rows_at_axis_px[i]));
+    for (const cv::Point2f& p : lines.lines[i].inliers_px) widest = std::max(widest, static_cast<double>(p.x));
+  }
+  EXPECT_LT(worst_row, 0.5);  // rows of the 4000x3000 photo
+  EXPECT_GT(widest, 3900.0);
+  const calib::RasterCalibration cal = calib::AnglesFromWall(lines, z, 105.0, 0.0);
+  const double worst = MaxAngleErrorDeg(cal.raster.elevation_angles_deg, truth.raster->elevation_angles_deg, nullptr);
+  EXPECT_LT(worst, 0.005);
+  // The ruler path (a lens without distortion): marks and the fitted camera in the photo's pixels.
+  opt.distortion.clear();
+  const sim::WallPhoto plain = sim::RenderWallPhoto(truth, z, opt);
+  calib::RulerMarks marks;
+  const size_t k1 = 1, k2 = plain.tick_rows_px.size() - 2;
+  marks.tick1_row_px = plain.tick_rows_px[k1];
+  marks.tick2_row_px = plain.tick_rows_px[k2];
+  marks.tick_spacing_mm = static_cast<double>(k2 - k1) * 10.0;
+  marks.axis_row_px = truth.camera.cy();
+  marks.axis_column_px = truth.camera.cx();
+  const calib::WallLines ruler_lines = calib::FindWallLinesInPixels(plain.shot.laser_bgr, *marks.axis_column_px);
+  ASSERT_EQ(ruler_lines.lines.size(), 60u);
+  const calib::RasterCalibration ruler = calib::AnglesFromRuler(ruler_lines, marks, z, 105.0, 0.0);
+  ASSERT_TRUE(ruler.ruler_camera);
+  EXPECT_LT(MaxAngleErrorDeg(ruler.raster.elevation_angles_deg, truth.raster->elevation_angles_deg, nullptr), 0.005);
+  EXPECT_NEAR(ruler.ruler_camera->fx(), truth.camera.fx(), 0.002 * truth.camera.fx());
+  EXPECT_EQ(ruler.ruler_camera->image_width, 4000);
+  std::printf("[calib] 4000x3000 wall: worst angle error %.5f deg, worst row error %.3f px; ruler path focal %.1f px "
+              "(true %.1f)\n", worst, worst_row, ruler.ruler_camera->fx(), truth.camera.fx());
+}
+
 TEST(RasterCalibration, SizeMismatchIsBadInput) {
   const Rig rig = MakePrototypeRig();
   cv::Mat big(600, 800, CV_8UC3, cv::Scalar(0, 0, 0));

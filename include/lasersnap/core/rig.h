@@ -76,6 +76,7 @@ cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::stri
 // focal lengths and the principal point scaled to match, the distortion (in normalised
 // coordinates) and the raster unchanged.
 Rig RigForImageSize(const Rig& rig, cv::Size size);
+CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size size);
 
 // The default rig modelled on the paper's prototype (issue 2): 640x480, horizontal field of
 // view 33.6 degrees, baseline 105 mm, 60 planes whose lines stay in the image from 35 to 55 cm.
