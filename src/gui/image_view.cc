@@ -9,6 +9,7 @@
 #include <QPainterPath>
 #include <QPen>
 #include <QScrollBar>
+#include <QTransform>
 #include <QWheelEvent>
 
 #include <cmath>
@@ -137,9 +138,12 @@ void ImageView::SetOverlaySize(const QSize& size) {
 
 void ImageView::AddToLayer(Overlay overlay, QGraphicsItem* item, int elements) {
   const int i = static_cast<int>(overlay);
-  // Overlays of a working size drawn on the full photo: pixel centres scale about the corner.
+  // Overlays of a working size drawn on the full photo: pixel centres scale about the corner
+  // (by width and height apart: a size that does not divide shrinks them slightly differently).
   if (!overlay_size_.isEmpty() && overlay_size_ != image_size_) {
-    item->setScale(item->scale() * image_size_.width() / overlay_size_.width());
+    item->setTransform(QTransform::fromScale(static_cast<double>(image_size_.width()) / overlay_size_.width(),
+                                             static_cast<double>(image_size_.height()) / overlay_size_.height()),
+                       true);
   }
   item->setZValue(10 + i);
   // Repaints (hover, scrolling) reuse a pixmap of the item until the zoom changes.

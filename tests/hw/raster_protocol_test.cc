@@ -20,11 +20,14 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Short timeouts, so the tests of a silent or vanished controller end soon, yet long enough for
+// a healthy reply on a loaded machine: at 300 ms one failed once while ctest ran the 12 MP
+// photo tests beside it on both cores.
 SerialControllerOptions FastOptions() {
   SerialControllerOptions o;
-  o.reply_timeout_ms = 300;
+  o.reply_timeout_ms = 1000;
   o.retries = 1;
-  o.reconnect_timeout_ms = 400;
+  o.reconnect_timeout_ms = 1500;
   return o;
 }
 
@@ -92,7 +95,7 @@ TEST(RasterProtocol, ControllerThatStopsAnsweringTimesOutBounded) {
   }
   const double s = SecondsSince(t0);
   std::printf("stalled controller detected in %.2f s\n", s);
-  EXPECT_LT(s, 4.0);  // 2 attempts x 300 ms, plus slack for loaded sanitizer CI
+  EXPECT_LT(s, 6.0);  // 2 attempts x 1 s, plus slack for loaded sanitizer CI
 }
 
 TEST(RasterProtocol, ControllerAnsweringGarbageIsAProtocolError) {
@@ -168,7 +171,7 @@ TEST(RasterProtocol, ReconnectsWhenTheDeviceComesBackUnderTheSameName) {
   PtyRasterController a(device_a, faults);
   ASSERT_EQ(::symlink(a.slave_path().c_str(), link.c_str()), 0);
   SerialControllerOptions o = FastOptions();
-  o.reconnect_timeout_ms = 1000;
+  o.reconnect_timeout_ms = 2000;
   SerialRasterController controller(link, o);
   controller.Arm();
   // The device re-enumerates as another tty before the next command.

@@ -530,10 +530,11 @@ struct ReconstructionResult {
   std::vector<std::pair<std::string, double>> stage_ms;  // per-stage timings, in order
   int num_lines_found = 0;
   size_t num_tracked_peaks = 0;  // faint candidates line tracking added to labelled segments
-  // The photos' size, and the working size's share of it (ReconstructionOptions::
+  // The photos' size, and the working size's share of its width (ReconstructionOptions::
   // max_working_width_px; 1 = reconstructed at the photos' size). The pixel positions in peaks,
   // segments and samples are in the working photo (peaks.image_size): a photo pixel (u, v) is
-  // at ((u + 0.5) s - 0.5, (v + 0.5) s - 0.5) there, s = working_scale.
+  // at ((u + 0.5) sx - 0.5, (v + 0.5) sy - 0.5) there, sx and sy the working size's share of the
+  // photo's width and height (sx = working_scale; sy differs a little when a size does not divide).
   cv::Size photo_size;
   double working_scale = 1.0;
 };
