@@ -35,6 +35,19 @@ sim::WallPhoto Render(const Rig& rig, double z, unsigned seed, const std::vector
   return sim::RenderWallPhoto(rig, z, opt);
 }
 
+// The ruler path's marks as a user would click them: two ticks far apart (ticks every 10 mm)
+// and the optical axis (here: exactly where they are).
+calib::RulerMarks MarksOf(const sim::WallPhoto& photo, const CameraIntrinsics& camera) {
+  calib::RulerMarks marks;
+  const size_t k1 = 1, k2 = photo.tick_rows_px.size() - 2;
+  marks.tick1_row_px = photo.tick_rows_px[k1];
+  marks.tick2_row_px = photo.tick_rows_px[k2];
+  marks.tick_spacing_mm = static_cast<double>(k2 - k1) * 10.0;
+  marks.axis_row_px = camera.cy();
+  marks.axis_column_px = camera.cx();
+  return marks;
+}
+
 TEST(RasterCalibration, OneWallEveryAngleWithin5Millidegrees) {
   const Rig truth = MakePrototypeRig();
   for (double z : {400.0, 450.0, 500.0}) {
@@ -74,14 +87,7 @@ TEST(RasterCalibration, RulerPathWithoutCameraFile) {
   const double z = 450.0;
   const sim::WallPhoto photo = Render(truth, z, 11);
   ASSERT_GE(photo.tick_rows_px.size(), 10u);
-  // The user marks two ticks far apart and the optical-axis row (here: exactly where they are).
-  calib::RulerMarks marks;
-  const size_t k1 = 1, k2 = photo.tick_rows_px.size() - 2;
-  marks.tick1_row_px = photo.tick_rows_px[k1];
-  marks.tick2_row_px = photo.tick_rows_px[k2];
-  marks.tick_spacing_mm = static_cast<double>(k2 - k1) * 10.0;
-  marks.axis_row_px = truth.camera.cy();
-  marks.axis_column_px = truth.camera.cx();
+  calib::RulerMarks marks = MarksOf(photo, truth.camera);
   const calib::WallLines lines = calib::FindWallLinesInPixels(photo.shot.laser_bgr, *marks.axis_column_px);
   ASSERT_EQ(lines.lines.size(), 60u);
   const calib::RasterCalibration cal = calib::AnglesFromRuler(lines, marks, z, 105.0, 0.0);
@@ -213,13 +219,7 @@ TEST(RasterCalibration, ACamerasFullSizeWallPhotoIsMeasuredShrunk) {
   // The ruler path (a lens without distortion): marks and the fitted camera in the photo's pixels.
   opt.distortion.clear();
   const sim::WallPhoto plain = sim::RenderWallPhoto(truth, z, opt);
-  calib::RulerMarks marks;
-  const size_t k1 = 1, k2 = plain.tick_rows_px.size() - 2;
-  marks.tick1_row_px = plain.tick_rows_px[k1];
-  marks.tick2_row_px = plain.tick_rows_px[k2];
-  marks.tick_spacing_mm = static_cast<double>(k2 - k1) * 10.0;
-  marks.axis_row_px = truth.camera.cy();
-  marks.axis_column_px = truth.camera.cx();
+  const calib::RulerMarks marks = MarksOf(plain, truth.camera);
   const calib::WallLines ruler_lines = calib::FindWallLinesInPixels(plain.shot.laser_bgr, *marks.axis_column_px);
   ASSERT_EQ(ruler_lines.lines.size(), 60u);
   const calib::RasterCalibration ruler = calib::AnglesFromRuler(ruler_lines, marks, z, 105.0, 0.0);
