@@ -108,10 +108,15 @@ TEST_F(ReconstructCli, UsageErrorsExitTwo) {
   EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.obj") + " --threshold abc").exit_code, 2);
   EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.obj") + " --bogus").exit_code, 2);
   EXPECT_EQ(RunLasersnap("frobnicate").exit_code, 2);
+  for (const char* width : {"100", "-1", "20000", "wide"}) {
+    const auto r = RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.obj") + " --working-width " + width);
+    EXPECT_EQ(r.exit_code, 2) << width;
+    EXPECT_NE(r.err.find("--working-width"), std::string::npos) << r.err;
+  }
   const auto help = RunLasersnap("reconstruct --help");
   EXPECT_EQ(help.exit_code, 0);
   for (const char* opt : {"--laser", "--texture", "--rig", "--output", "--no-fill-holes", "--no-line-tracking", "--threshold",
-                          "--json-report"}) {
+                          "--json-report", "--working-width"}) {
     EXPECT_NE(help.out.find(opt), std::string::npos) << opt;
   }
   EXPECT_FALSE(fs::exists(dir_->path() / "m.obj"));
