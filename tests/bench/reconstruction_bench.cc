@@ -1,6 +1,6 @@
-// Speed of every reconstruction stage and of the whole, at 640x480, 1280x960 and 1600x1200, on
-// virtual-rig photos of the head (realistic imaging), next to the time OpenCV takes to decode
-// the same JPEG pair. Issue 3's goal: the whole (without decoding) under 3x the decode time.
+// Speed of every reconstruction stage and of the whole, at 640x480, 1280x960 and 1600x1200 (and
+// the whole at a camera's 4000x3000), on virtual-rig photos of the head (realistic imaging),
+// next to the time OpenCV takes to decode the same JPEG pair. Issue 3's goal: the whole (without decoding) under 3x the decode time.
 // Run: build/tests/bench/reconstruction_bench --benchmark_repetitions=5
 // BM_Whole and BM_WholeSerialLoops report cpu_ms, the CPU time per reconstruction.
 #include <sys/resource.h>
@@ -33,7 +33,9 @@ const Fixture& Get(int width) {
   if (!f) {
     f = std::make_unique<Fixture>();
     sim::ImagingOptions imaging = sim::RealisticImaging();
-    imaging.supersample = 2;
+    // A camera-sized photo needs no supersampling to sample its 14 px lines (and would take
+    // 13 s to render with it).
+    imaging.supersample = width > 2048 ? 1 : 2;
     const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), MakePrototypeRig(width), imaging);
     f->rig = shot.rig;
     f->laser_jpeg = shot.laser_jpeg;
@@ -139,6 +141,11 @@ void BM_BuildMesh(benchmark::State& state) {
 }
 
 #define LASERSNAP_SIZES ->Arg(640)->Arg(1280)->Arg(1600)->Unit(benchmark::kMillisecond)->UseRealTime()
+// A 12 MP camera's 4000x3000 pair, reconstructed at its 2000x1500 working size
+// (ReconstructionOptions::max_working_width_px), against decoding the pair.
+#define LASERSNAP_CAMERA_SIZE ->Arg(4000)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_DecodeJpegPair) LASERSNAP_CAMERA_SIZE;
+BENCHMARK(BM_Whole) LASERSNAP_CAMERA_SIZE;
 BENCHMARK(BM_DecodeJpegPair) LASERSNAP_SIZES;
 BENCHMARK(BM_Whole) LASERSNAP_SIZES;
 BENCHMARK(BM_WholeSerialLoops) LASERSNAP_SIZES;
