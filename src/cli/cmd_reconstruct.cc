@@ -38,8 +38,8 @@ int RunReconstruct(int argc, char** argv) {
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
               "default: estimated from the photo")
       .Option("json-report", "FILE", "write counts and per-stage timings (ms) as JSON")
-      .Option("sample-step", "PX", "keep every n-th column of each line; auto = 2 px per 640 px of "
-              "photo width", false, "auto")
+      .Option("sample-step", "PX", "keep every n-th column of each line (of the working photo, see "
+              "--working-width); auto = 2 px per 640 px of its width", false, "auto")
       .Option("laser-channel", "NAME", "red, green or blue", false, "red")
       .Option("max-gap", "PX",
               "longest gap along a line that hole filling bridges (at most 30 in a photo that loses lines)", false,
