@@ -1,5 +1,7 @@
 #include "image_view.h"
 
+#include <algorithm>
+
 #include <QGraphicsPathItem>
 #include <QGraphicsPixmapItem>
 #include <QGraphicsScene>
@@ -22,6 +24,12 @@ namespace lasersnap::gui {
 namespace {
 
 QPointF ScenePoint(double u, double v) { return QPointF(u + 0.5, v + 0.5); }
+
+// The resolution of a rasterised overlay layer: `preferred` times the overlay's photo, at most
+// 4096 px wide (a 2000x1500 working photo's marker layer at 3x was 6000x4500 ARGB, 108 MB).
+int LayerScale(const QSize& size, int preferred) {
+  return std::clamp(4096 / std::max(1, size.width()), 1, preferred);
+}
 
 QPen CosmeticPen(const QColor& color, double width, Qt::PenStyle style = Qt::SolidLine) {
   QPen pen(color, width, style, Qt::RoundCap, Qt::RoundJoin);
@@ -163,30 +171,30 @@ void ImageView::ClearOverlays() {
 void ImageView::SetPeaks(const LinePeaks& peaks) {
   ClearLayer(Overlay::kPeaks);
   if (peaks.image_size.empty()) return;
-  // Tens of thousands of peaks: rasterised once into an image at 2x (markers 3x) the photo's resolution
+  // Tens of thousands of peaks: rasterised once into an image at 2x the photo's resolution (LayerScale)
   // (a path of that many pieces would take a second to stroke on every repaint). Each peak is a
   // short tick across the line at its sub-pixel row.
-  constexpr int kScale = 2;
-  QImage layer(peaks.image_size.width * kScale, peaks.image_size.height * kScale,
+  const int scale = LayerScale(QSize(peaks.image_size.width, peaks.image_size.height), 2);
+  QImage layer(peaks.image_size.width * scale, peaks.image_size.height * scale,
                QImage::Format_ARGB32_Premultiplied);
   layer.fill(Qt::transparent);
   const QRgb color = OverlayColor(Overlay::kPeaks).rgb();
   int n = 0;
   for (const auto& column : peaks.columns) {
     for (const LinePeak& p : column) {
-      // A kScale x kScale block: one photo pixel wide, centred on the sub-pixel row.
-      const int x0 = p.u * kScale;
-      const int y0 = static_cast<int>(std::lround((p.v + 0.5) * kScale)) - kScale / 2;
-      for (int y = y0; y < y0 + kScale; ++y) {
+      // A scale x scale block: one photo pixel wide, centred on the sub-pixel row.
+      const int x0 = p.u * scale;
+      const int y0 = static_cast<int>(std::lround((p.v + 0.5) * scale)) - scale / 2;
+      for (int y = y0; y < y0 + scale; ++y) {
         if (y < 0 || y >= layer.height()) continue;
         QRgb* row = reinterpret_cast<QRgb*>(layer.scanLine(y));
-        for (int x = x0; x < x0 + kScale && x < layer.width(); ++x) row[x] = color;
+        for (int x = x0; x < x0 + scale && x < layer.width(); ++x) row[x] = color;
       }
       ++n;
     }
   }
   auto* item = new QGraphicsPixmapItem(QPixmap::fromImage(layer));
-  item->setScale(1.0 / kScale);
+  item->setScale(1.0 / scale);
   item->setTransformationMode(Qt::FastTransformation);
   AddToLayer(Overlay::kPeaks, item, n);
 }
@@ -247,17 +255,16 @@ void ImageView::SetReferenceColumn(int u) {
 
 namespace {
 
-// Thousands of markers: drawn once into a transparent image at 2x (markers 3x) the photo's resolution
-// (stroking them as one path on every repaint takes about half a second).
-constexpr int kLayerScale = 3;
-
+// Thousands of markers: drawn once into a transparent image at 3x the photo's resolution (at
+// most 4096 px wide; stroking them as one path on every repaint takes about half a second).
 QGraphicsPixmapItem* MarkerLayer(const QSize& image_size, const std::vector<Sample3D>& samples,
                                  const QColor& color, bool cross) {
-  QImage layer(image_size * kLayerScale, QImage::Format_ARGB32_Premultiplied);
+  const int layer_scale = LayerScale(image_size, 3);
+  QImage layer(image_size * layer_scale, QImage::Format_ARGB32_Premultiplied);
   layer.fill(Qt::transparent);
   QPainter p(&layer);
   p.setRenderHint(QPainter::Antialiasing);
-  p.scale(kLayerScale, kLayerScale);
+  p.scale(layer_scale, layer_scale);
   QPen pen(color, cross ? 0.45 : 0.35);
   p.setPen(pen);
   p.setBrush(Qt::NoBrush);
@@ -272,7 +279,7 @@ QGraphicsPixmapItem* MarkerLayer(const QSize& image_size, const std::vector<Samp
   }
   p.end();
   auto* item = new QGraphicsPixmapItem(QPixmap::fromImage(layer));
-  item->setScale(1.0 / kLayerScale);
+  item->setScale(1.0 / layer_scale);
   item->setTransformationMode(Qt::SmoothTransformation);
   return item;
 }
