@@ -497,12 +497,16 @@ namespace {
 // by the smallest whole factor that fits, and the lines mapped back to the photo's pixels.
 constexpr int kMaxWallWorkingWidthPx = 1600;
 
-cv::Size WallWorkingSize(cv::Size size) {
-  if (size.width <= kMaxWallWorkingWidthPx) return size;
-  const int factor = (size.width + kMaxWallWorkingWidthPx - 1) / kMaxWallWorkingWidthPx;
-  return cv::Size(static_cast<int>(std::lround(static_cast<double>(size.width) / factor)),
-                  static_cast<int>(std::lround(static_cast<double>(size.height) / factor)));
-}
+// A wall photo at its working size, and that size's share of the photo's width and height.
+struct WorkingWall {
+  cv::Mat image;
+  double sx = 1.0, sy = 1.0;
+  explicit WorkingWall(const cv::Mat& wall_bgr)
+      : image(ResizedByArea(wall_bgr, ShrunkToWidth(wall_bgr.size(), kMaxWallWorkingWidthPx))),
+        sx(static_cast<double>(image.cols) / wall_bgr.cols),
+        sy(static_cast<double>(image.rows) / wall_bgr.rows) {}
+  bool shrunk() const { return sx != 1.0 || sy != 1.0; }
+};
 
 // Lines found on a photo shrunk to (sx, sy) of its width and height, in the photo's pixels: a
 // working pixel (x, y) is at ((x + 0.5) / sx - 0.5, (y + 0.5) / sy - 0.5) there (cv::resize's
@@ -542,26 +546,17 @@ LinePeaks WallPeaks(const cv::Mat& wall_bgr, const WallLineOptions& options, con
   if (options.refine_peaks) RefinePeakRows(wall_bgr, options.extraction.laser_channel, peaks, options.refine_on_luma);
   return peaks;
 }
-
-cv::Mat ShrunkWall(const cv::Mat& wall_bgr, cv::Size size) {
-  if (size == wall_bgr.size()) return wall_bgr;
-  cv::Mat small;
-  cv::resize(wall_bgr, small, size, 0, 0, cv::INTER_AREA);
-  return small;
-}
 }  // namespace
 
 WallLines FindWallLines(const cv::Mat& wall_bgr, const CameraIntrinsics& camera,
                         const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(camera.image_width, camera.image_height), what);
-  const cv::Size working = WallWorkingSize(wall_bgr.size());
-  const double sx = static_cast<double>(working.width) / wall_bgr.cols;
-  const double sy = static_cast<double>(working.height) / wall_bgr.rows;
-  const CameraIntrinsics working_camera = IntrinsicsForImageSize(camera, working);
-  WallLines lines = FitWallLines(WallPeaks(ShrunkWall(wall_bgr, working), options, what), working_camera, true, 0.0,
-                                 options, what, sy);
-  if (working != wall_bgr.size()) ToPhotoPixels(lines, wall_bgr.size(), sx, sy);
+  const WorkingWall working(wall_bgr);
+  WallLines lines = FitWallLines(WallPeaks(working.image, options, what),
+                                 IntrinsicsForImageSize(camera, working.image.size()), true, 0.0, options, what,
+                                 working.sy);
+  if (working.shrunk()) ToPhotoPixels(lines, wall_bgr.size(), working.sx, working.sy);
   return lines;
 }
 
@@ -569,15 +564,13 @@ WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
                                 const WallLineOptions& options, const std::string& what) {
   options.Check();
   CheckWallImage(wall_bgr, cv::Size(), what);
-  const cv::Size working = WallWorkingSize(wall_bgr.size());
-  const double sx = static_cast<double>(working.width) / wall_bgr.cols;
-  const double sy = static_cast<double>(working.height) / wall_bgr.rows;
+  const WorkingWall working(wall_bgr);
   CameraIntrinsics identity;
-  identity.image_width = working.width;
-  identity.image_height = working.height;
-  WallLines lines = FitWallLines(WallPeaks(ShrunkWall(wall_bgr, working), options, what), identity, false,
-                                 (axis_column_px + 0.5) * sx - 0.5, options, what, sy);
-  if (working != wall_bgr.size()) ToPhotoPixels(lines, wall_bgr.size(), sx, sy);
+  identity.image_width = working.image.cols;
+  identity.image_height = working.image.rows;
+  WallLines lines = FitWallLines(WallPeaks(working.image, options, what), identity, false,
+                                 (axis_column_px + 0.5) * working.sx - 0.5, options, what, working.sy);
+  if (working.shrunk()) ToPhotoPixels(lines, wall_bgr.size(), working.sx, working.sy);
   return lines;
 }
 

@@ -348,22 +348,6 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
 namespace {
 // The widest photo the stages' pixel settings, scaled, stay valid for (20 x 640 px).
 constexpr int kMaxWorkingWidthPx = 12800;
-
-// The working size for photos of `size` (ReconstructionOptions::max_working_width_px): shrunk by
-// the smallest whole factor that fits, or the size itself.
-cv::Size WorkingSize(cv::Size size, int max_working_width) {
-  if (max_working_width <= 0 || size.width <= max_working_width) return size;
-  const int factor = (size.width + max_working_width - 1) / max_working_width;
-  return cv::Size(std::max(1, static_cast<int>(std::lround(static_cast<double>(size.width) / factor))),
-                  std::max(1, static_cast<int>(std::lround(static_cast<double>(size.height) / factor))));
-}
-
-cv::Mat Shrunk(const cv::Mat& image, cv::Size size) {
-  if (image.empty() || image.size() == size) return image;
-  cv::Mat small;
-  cv::resize(image, small, size, 0, 0, cv::INTER_AREA);
-  return small;
-}
 }  // namespace
 
 void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
@@ -374,7 +358,7 @@ void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_
   }
   // The labels are those of the working photo (Reconstruct shrank the photos).
   const cv::Size working = result.peaks.image_size;
-  FinishFromLabels(result, Shrunk(texture_bgr, working), RigForImageSize(rig, working), options, progress, nullptr);
+  FinishFromLabels(result, ResizedByArea(texture_bgr, working), RigForImageSize(rig, working), options, progress, nullptr);
   if (!texture_bgr.empty()) result.mesh.texture_bgr = texture_bgr;
 }
 
@@ -471,7 +455,7 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   }
   ReconstructionResult result;
   result.photo_size = laser_bgr.size();
-  const cv::Size working = WorkingSize(laser_bgr.size(), requested.max_working_width_px);
+  const cv::Size working = ShrunkToWidth(laser_bgr.size(), requested.max_working_width_px);
   if (working.width > kMaxWorkingWidthPx) {
     ThrowBadInput("the photos are " + std::to_string(working.width) + " px wide; reconstruction runs on photos up to " +
                   std::to_string(kMaxWorkingWidthPx) + " px wide (set a working width, or calibrate at a lower resolution)");
@@ -484,8 +468,8 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
   // texture coordinates are fractions of the photo, the same at either size).
   cv::Mat laser_small, texture_small;
   StageTimer(result).Run("downscale", [&] {
-    laser_small = Shrunk(laser_bgr, working);
-    texture_small = Shrunk(texture_bgr, working);
+    laser_small = ResizedByArea(laser_bgr, working);
+    texture_small = ResizedByArea(texture_bgr, working);
   });
   result.working_scale = static_cast<double>(working.width) / laser_bgr.cols;
   ReconstructAtSize(result, laser_small, texture_small, RigForImageSize(rig, working), requested, progress);

@@ -116,11 +116,7 @@ cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::stri
   cv::Mat rotated = RotateImageCw(image, rig.image_rotation_cw_deg);
   const cv::Size expected(rig.camera.image_width, rig.camera.image_height);
   if (rotated.size() != expected) {
-    if (allow_rescale) {
-      cv::Mat resized;
-      cv::resize(rotated, resized, expected, 0, 0, cv::INTER_AREA);
-      return resized;
-    }
+    if (allow_rescale) return ResizedByArea(rotated, expected);
     std::ostringstream msg;
     msg << what << ": image is " << rotated.cols << "x" << rotated.rows
         << " (after rotation) but the rig expects " << expected.width << "x" << expected.height
@@ -176,6 +172,20 @@ CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size
 Rig RigForImageSize(const Rig& rig, cv::Size size) {
   Rig resized = rig;
   resized.camera = IntrinsicsForImageSize(rig.camera, size);
+  return resized;
+}
+
+cv::Size ShrunkToWidth(cv::Size size, int max_width) {
+  if (max_width <= 0 || size.width <= max_width) return size;
+  const int factor = (size.width + max_width - 1) / max_width;
+  return cv::Size(std::max(1, static_cast<int>(std::lround(static_cast<double>(size.width) / factor))),
+                  std::max(1, static_cast<int>(std::lround(static_cast<double>(size.height) / factor))));
+}
+
+cv::Mat ResizedByArea(const cv::Mat& image, cv::Size size) {
+  if (image.empty() || image.size() == size) return image;
+  cv::Mat resized;
+  cv::resize(image, resized, size, 0, 0, cv::INTER_AREA);
   return resized;
 }
 

@@ -78,6 +78,13 @@ cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::stri
 Rig RigForImageSize(const Rig& rig, cv::Size size);
 CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size size);
 
+// Photos of `size` shrunk by the smallest whole factor that brings their width to max_width or
+// less (each side rounded, at least 1 px); `size` itself when max_width is 0 or they fit.
+cv::Size ShrunkToWidth(cv::Size size, int max_width);
+// The image resized to `size` by area averaging (cv::INTER_AREA); the image itself when it is
+// empty or already that size.
+cv::Mat ResizedByArea(const cv::Mat& image, cv::Size size);
+
 // The default rig modelled on the paper's prototype (issue 2): 640x480, horizontal field of
 // view 33.6 degrees, baseline 105 mm, 60 planes whose lines stay in the image from 35 to 55 cm.
 Rig MakePrototypeRig();
