@@ -10,6 +10,7 @@
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
+#include "rows_by_column.h"
 
 namespace lasersnap {
 
@@ -49,36 +50,26 @@ Mesh BuildMesh(const std::vector<Sample3D>& samples, const Rig& rig, const cv::M
 }
 
 namespace {
-// The peaks of the segments labelling dropped, by column (a counting sort).
-struct PeaksByColumn {
-  std::vector<int> first;  // column u holds rows[first[u] .. first[u + 1])
-  std::vector<float> rows;
-  explicit PeaksByColumn(const std::vector<cv::Point2f>& peaks) {
-    // Columns of an image (at most 1e5 px wide); anything else is left out.
-    auto usable = [](const cv::Point2f& p) { return p.x >= 0 && p.x < 1e5f && std::isfinite(p.y); };
-    int width = 0;
-    for (const cv::Point2f& p : peaks) {
-      if (usable(p)) width = std::max(width, static_cast<int>(p.x) + 1);
-    }
-    first.assign(static_cast<size_t>(width) + 1, 0);
-    for (const cv::Point2f& p : peaks) {
-      if (usable(p)) ++first[static_cast<int>(p.x) + 1];
-    }
-    for (size_t u = 1; u < first.size(); ++u) first[u] += first[u - 1];
-    rows.resize(first.back());
-    std::vector<int> next(first.begin(), first.end() - 1);
-    for (const cv::Point2f& p : peaks) {
-      if (usable(p)) rows[next[static_cast<int>(p.x)]++] = p.y;
-    }
+// The peaks of the segments labelling dropped, by column (pixels (u, v)). Columns of an image
+// (at most 1e5 px wide); anything else is left out.
+RowsByColumn PeaksByColumn(const std::vector<cv::Point2f>& peaks) {
+  auto usable = [](const cv::Point2f& p) { return p.x >= 0 && p.x < 1e5f && std::isfinite(p.y); };
+  int width = 0;
+  for (const cv::Point2f& p : peaks) {
+    if (usable(p)) width = std::max(width, static_cast<int>(p.x) + 1);
   }
-  int width() const { return static_cast<int>(first.size()) - 1; }
-};
+  return RowsByColumn::Build(width, [&](auto&& fn) {
+    for (const cv::Point2f& p : peaks) {
+      if (usable(p)) fn(static_cast<int>(p.x), p.y);
+    }
+  });
+}
 
 // Whether the dropped lines' peaks inside the image triangle of samples a, b, c agree with the
 // face: each, put on the face's plane (its pixel's ray met with the plane), lies within
 // max_offset of a line spacing of some laser plane. Pinhole rays: the peaks lie inside the
 // face, a few pixels from its vertices, and share their distortion.
-bool AgreesWithUnplacedLines(const PeaksByColumn& unplaced, const Sample3D& a, const Sample3D& b, const Sample3D& c,
+bool AgreesWithUnplacedLines(const RowsByColumn& unplaced, const Sample3D& a, const Sample3D& b, const Sample3D& c,
                              const Rig& rig, double max_offset) {
   const std::vector<double>& angles = rig.raster->elevation_angles_deg;
   const cv::Vec2f pa = a.pixel, pb = b.pixel, pc = c.pixel;
@@ -93,7 +84,7 @@ bool AgreesWithUnplacedLines(const PeaksByColumn& unplaced, const Sample3D& a, c
   const double fx = rig.camera.fx(), fy = rig.camera.fy(), cx = rig.camera.cx(), cy = rig.camera.cy();
   for (int u = u0; u <= u1; ++u) {
     for (int i = unplaced.first[u]; i < unplaced.first[u + 1]; ++i) {
-      const float x = static_cast<float>(u), y = unplaced.rows[i];
+      const float x = static_cast<float>(u), y = unplaced.row[i];
       if (y < v0 || y > v1) continue;
       const float s0 = side(pa, pb, x, y), s1 = side(pb, pc, x, y), s2 = side(pc, pa, x, y);
       if (!((s0 >= 0 && s1 >= 0 && s2 >= 0) || (s0 <= 0 && s1 <= 0 && s2 <= 0))) continue;
@@ -123,7 +114,7 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
   options.Check();
   Mesh mesh;
 
-  const PeaksByColumn unplaced(unplaced_peaks);
+  const RowsByColumn unplaced = PeaksByColumn(unplaced_peaks);
   const double cos_min_long_face_angle = std::cos(options.min_long_face_angle_deg * CV_PI / 180.0);
   std::vector<int> remap(samples.size(), -1);
   auto vertex = [&](int i) {

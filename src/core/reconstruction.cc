@@ -15,6 +15,7 @@
 #include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
+#include "rows_by_column.h"
 
 namespace lasersnap {
 
@@ -96,9 +97,8 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
 // Reconstruct starts step 1 when the segments are grouped, so that it overlaps labelling, and
 // step 2 when they are labelled, so that it overlaps line tracking (which only adds peaks: the
 // candidates stay what they were); ReconstructFromLabels does steps 1 and 2 at once.
-struct SampleCandidates {
-  std::vector<float> row;           // by column, then row; the triangulation's ids index these
-  std::vector<int> first;           // column u holds row[first[u] .. first[u + 1])
+// By column, then row (RowsByColumn, each column sorted): the triangulation's ids index row.
+struct SampleCandidates : RowsByColumn {
   int Find(int u, float v) const {  // index of the candidate at (u, v), -1 if none
     if (u < 0 || u + 1 >= static_cast<int>(first.size())) return -1;
     const auto begin = row.begin() + first[u], end = row.begin() + first[u + 1];
@@ -135,24 +135,17 @@ bool IsCandidate(const LinePeak& p, int step, const TriangulationOptions& option
 SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, const Rig& rig,
                                       const TriangulationOptions& options) {
   const int step = SampleStepPx(options, rig);
-  SampleCandidates c;
   int width = 0;
   for (const Segment& s : segments) {
     if (!s.peaks.empty()) width = std::max(width, s.last_u() + 1);
   }
-  c.first.assign(static_cast<size_t>(width) + 1, 0);
-  auto each = [&](auto&& fn) {
+  SampleCandidates c{RowsByColumn::Build(width, [&](auto&& fn) {
     for (const Segment& s : segments) {
       for (const LinePeak& p : s.peaks) {
-        if (IsCandidate(p, step, options)) fn(p);
+        if (IsCandidate(p, step, options)) fn(p.u, p.v);
       }
     }
-  };
-  each([&](const LinePeak& p) { ++c.first[p.u + 1]; });
-  for (size_t u = 1; u < c.first.size(); ++u) c.first[u] += c.first[u - 1];
-  c.row.resize(c.first.back());
-  std::vector<int> next(c.first.begin(), c.first.end() - 1);
-  each([&](const LinePeak& p) { c.row[next[p.u]++] = p.v; });
+  })};
   for (int u = 0; u < width; ++u) std::sort(c.row.begin() + c.first[u], c.row.begin() + c.first[u + 1]);
   return c;
 }
