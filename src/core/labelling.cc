@@ -219,7 +219,7 @@ double NominalSpacingPx(const Rig& rig) {
 int CheckSurfaceContinuity(const std::vector<Segment>& segments,
                            const std::vector<std::vector<Entry>>& columns, const Rig& rig, int top,
                            bool use_flanks, double min_moved_coverage, double edge_step_fraction,
-                           bool direct_moves_only, std::vector<int>& label,
+                           bool direct_moves_only, bool extrapolate_across_rims, std::vector<int>& label,
                            std::vector<char>& labelled) {
   int moved = 0;
   const RasterParams& raster = *rig.raster;
@@ -294,14 +294,27 @@ int CheckSurfaceContinuity(const std::vector<Segment>& segments,
       // Not across a nearer surface's top flank: the surfaces either side are not one.
       auto is_edge = [&](const Entry& e) { return (use_flanks && e.flank_below) || (cut_at_rims && e.rim_below); };
       bool cut = false;
+      // Whether a nearer surface's rim or a laser shadow lies between p and the nearest
+      // trusted peak above it (below it).
+      bool hidden_above = false, hidden_below = false;
       for (auto it = first_below; it != col.begin() && num_above < 2;) {
         --it;
         if (is_edge(*it)) { cut = true; break; }
+        if (num_above == 0 && (it->rim_below || it->shadow_below)) hidden_above = true;
         if (usable(*it, above[num_above])) ++num_above;
       }
       for (auto it = first_below; it != col.end() && num_below < 2; ++it) {
         if (it->v > p.v && usable(*it, below[num_below])) ++num_below;
         if (it->v >= p.v && is_edge(*it)) { cut = true; break; }
+        if (num_below == 0 && it->v >= p.v && (it->rim_below || it->shadow_below)) hidden_below = true;
+      }
+      // Extrapolated from one side only, across such a gap, the prediction continues the far
+      // surface into the near one's place: the face's two lines above the top of a nose put a
+      // fragment of the nose's line 21 where the face's line 23 would run (harsh head, noise
+      // seed 3). With neighbours on both sides the depth edge test below sees the step.
+      if (!extrapolate_across_rims && ((num_below == 0 && num_above == 2 && hidden_above) ||
+                                       (num_above == 0 && num_below == 2 && hidden_below))) {
+        continue;
       }
       votes.edge_columns += cut;
       // Locally planar across the lines: linear in the row between the neighbours above and
@@ -1644,7 +1657,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
                                options.min_moved_fragment_coverage, options.depth_edge_step_fraction,
-                               options.direct_fragment_moves, label, labelled) > 0) enforce_order();
+                               options.direct_fragment_moves, options.extrapolate_depth_across_rims, label,
+                               labelled) > 0) {
+      enforce_order();
+    }
   }
   // After the depth check: its moves put fragments on the ids the brighter lines are checked with.
   if (options.dark_patch_albedo_ratio > 0) {

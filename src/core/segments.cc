@@ -14,7 +14,7 @@ namespace lasersnap {
 void SegmentOptions::Check() const {
   if (!(max_row_jump_px > 0) || min_segment_length_px < 1 || max_column_gap < 0 ||
       smoothing_half_window < 0 || !(max_albedo_ratio == 0 || max_albedo_ratio > 1) ||
-      !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
+      !(max_ramp_albedo_ratio == 0 || max_ramp_albedo_ratio > 1) || !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
       !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
       !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || !(min_kink_bend >= 0) ||
       !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || !(min_row_step_px >= 0) ||
@@ -156,7 +156,7 @@ float MeanAlbedo(const std::vector<LinePeak>& p, int from, int to) {
 // before the smoothing, so no fit reaches across a silhouette. The windows (in peaks, about
 // columns) are w times those of a 640-pixel photo: rims and edges are w times as wide.
 std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float bright, double max_ratio,
-                                         double valley_ratio, double bridge_ratio, int w) {
+                                         double valley_ratio, double bridge_ratio, double ramp_ratio, int w) {
   std::vector<std::vector<int>> cuts(segments.size());
   ForEachSegment(segments.size(), [&](int si) {
     const auto& p = segments[si].peaks;
@@ -204,7 +204,19 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
         const float valley = std::min(p[i - 1].albedo, p[i].albedo);
         if (valley_ratio > 0 && side >= kMinValleySideOfBright * bright && valley < valley_ratio * side) dip = true;
       }
-      if (dip || texture_steps(lo, hi, i)) {
+      // A texture ramp: the same step spread over a few columns. Where the underside of a nose
+      // turns into the lip below it, the nose's line can run on at the same row into the
+      // lip's line three ids further (harsh head, noise seed 3: texture 65 -> 124 over four
+      // columns, 1.54x in the two-peak windows); the windows a peak apart each side of the
+      // step see it whole.
+      bool ramp = false;
+      if (ramp_ratio > 0 && i >= 3 * w && i + 2 * w < n) {
+        const float ramp_before = 0.5f * (p[i - 3 * w].albedo + p[i - 2 * w].albedo);
+        const float ramp_after = 0.5f * (p[i + w].albedo + p[i + 2 * w].albedo);
+        ramp = std::min(ramp_before, ramp_after) > 0.f &&
+               std::max(ramp_before, ramp_after) > ramp_ratio * std::min(ramp_before, ramp_after);
+      }
+      if (dip || ramp || texture_steps(lo, hi, i)) {
         cuts[si].push_back(i);
         i += 2 * w - 1;  // the next steps share these peaks
       }
@@ -637,7 +649,8 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   }
   if (options.max_albedo_ratio > 0) {
     segments = SplitAtTextureEdges(std::move(segments), bright, options.max_albedo_ratio, options.min_valley_ratio,
-                                   options.max_bridged_albedo_ratio, options.texture_window_px);
+                                   options.max_bridged_albedo_ratio, options.max_ramp_albedo_ratio,
+                                   options.texture_window_px);
   }
   auto long_enough = [&](const Segment& s) { return static_cast<int>(s.peaks.size()) >= options.min_segment_length_px; };
   segments.erase(std::remove_if(segments.begin(), segments.end(), [&](const Segment& s) { return !long_enough(s); }),

@@ -117,7 +117,7 @@ Metrics Measure(const std::string& scene_name, const std::string& preset, bool f
 // (so regressions still fail) with the shortfall printed. The shortfalls are listed in the
 // issue note: on the head, coverage stops at the occlusions (nose, lips, cheek rims), and under
 // harsh imaging the consensus (labelling step 9) drops the chin, lips and nose at most seeds
-// (at seed 3 all its runs agree on wrong ids there); on sphere and pot, coverage stops short
+// (with 2x supersampling instead of 3x, at seed 3 all its runs agree on wrong ids there); on sphere and pot, coverage stops short
 // of the grazing rims, where the lines squeeze closer than the 3-pixel Gaussian resolves (line
 // tracking follows them into the unsmoothed channel down to 4 px apart; 6 % of the ball's area
 // has them closer still; see CoverageAt640IsBoundByLinesTooCloseToResolve). Under realistic
@@ -737,13 +737,40 @@ TEST(Reconstruction, ALineIsCutWhereItsChainStepsIntoTheNextLine) {
 // Hole filling in a photo that loses lines: the harsh head's line 40 was bridged under the
 // nose's tip, whose own lines were lost, 15-18 mm behind it (noise seed 14: 1.16 %). The texture
 // photo is dark along that bridge: with bridges kept above 0.8 of their ends' texture, 0.88 %.
-// Over seeds 1-30 the harsh head's mean went 0.511 -> 0.461 % (29 seeds within 1 %).
+// Over seeds 1-30 the harsh head's mean went 0.511 -> 0.461 % (29 seeds within 1 %). Since the
+// segments are cut at texture ramps, fewer of the nose's lines are lost: 0.90 -> 0.62 %.
 TEST(Reconstruction, AGapIsNotBridgedUnderANosesDarkUnderside) {
   ReconstructionOptions off;
   off.holes.min_texture_ratio_when_lines_lost = 0.0;
   const OffOn m = MeasureOffOn("head", "harsh", 14, off);
-  EXPECT_GT(m.over_off, 0.01);
-  EXPECT_LE(m.over_on, 0.01);
+  EXPECT_GT(m.over_off, 0.008);
+  EXPECT_LE(m.over_on, 0.007);
+}
+
+// Segments: under a dim laser the nose's line 36, on its underside, ran on at the same row
+// into the lip's line 39 while the texture under it climbed 65 -> 124 over four columns (1.54x
+// in the two-peak windows of the texture-edge cut, under its 1.6). The lip's votes then hung
+// the whole nose three ids off (harsh head, noise seed 3: 6.0 % of the vertices > 4 mm). Cut
+// at the ramp, the nose is dropped as a block that the labelling cannot place.
+TEST(Reconstruction, ALineIsCutWhereTheTextureRampsUnderIt) {
+  ReconstructionOptions off;
+  off.segments.max_ramp_albedo_ratio = 0.0;
+  const OffOn m = MeasureOffOn("head", "harsh", 3, off);
+  EXPECT_GT(m.over_off, 0.03);
+  EXPECT_LE(m.over_on, 0.005);
+  EXPECT_GT(m.ids_on, m.ids_off + 0.03);
+}
+
+// Labelling step 6: with the nose dropped, two fragments of its top (lines 21 and 22) had the
+// face's two lines above them to predict their depth from, across the laser shadow over the
+// nose; extrapolated, the face put them where its own lines 23 and 24 would run (harsh head,
+// seed 3: 1.07 % > 4 mm). Not extrapolated across such a gap, they are dropped.
+TEST(Reconstruction, TheDepthCheckDoesNotExtrapolateAcrossARim) {
+  ReconstructionOptions off;
+  off.labels.extrapolate_depth_across_rims = true;
+  const OffOn m = MeasureOffOn("head", "harsh", 3, off);
+  EXPECT_GT(m.over_off, 0.008);
+  EXPECT_LE(m.over_on, 0.004);
 }
 
 // Labelling step 7: under a dim laser (and JPEG) the lines on the pot's dark band and the

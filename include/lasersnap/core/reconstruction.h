@@ -145,6 +145,13 @@ struct SegmentOptions {
   // row but several ids apart, and the texture photo shows the edge. A line is also cut where
   // it fades there (below 0.7 of its brightness a few columns either side). 0 = neither cut.
   double max_albedo_ratio = 1.6;
+  // Beyond the paper: a line is also cut where the texture under it ramps by this factor over
+  // a few columns (two peaks each side, one peak clear of the step) rather than stepping: the
+  // underside of a nose turning into the lip below it, where the nose's line can run on into
+  // the lip's, ids apart, at the same row. 0 = off; only with max_albedo_ratio on. Harsh head at 640 px, noise seeds 1-30:
+  // > 4 mm mean 0.461 -> 0.224 %, worst 6.04 -> 1.07 %; realistic head 0.110 -> 0.105 % (worst
+  // 0.186 -> 0.172 %), realistic pot 0.050 -> 0.037 % (its coverage 93.16 -> 92.93 %).
+  double max_ramp_albedo_ratio = 1.6;
   // Beyond the paper: a line is also cut at a narrow valley of the texture under it (below this
   // share of both sides, on a lit surface): the dark rim of a nearer surface. 0 = off; only
   // with max_albedo_ratio on.
@@ -249,6 +256,13 @@ struct LabelOptions {
   // that interpolate its depth between one line above and one below with a line between them
   // missing (hidden: the two may lie on two surfaces).
   bool direct_fragment_moves = true;
+  // The depth check extrapolates a segment's depth from two lines on one side across a nearer
+  // surface's rim or a laser shadow between them and it (LinePeak::rim_below, shadow_below).
+  // Off (the default), such columns predict nothing: the far surface does not continue across
+  // that gap. Harsh head at 640 px, seeds 1-30, with the texture ramps cut: > 4 mm mean 0.224 ->
+  // 0.180 %, worst 1.07 -> 0.62 % (seed 3: two fragments of the nose's top two ids off); the
+  // realistic ball's coverage 89.69 -> 89.60 %, the other realistic scenes within 0.01 points.
+  bool extrapolate_depth_across_rims = false;
   // Beyond the paper: across a laser shadow (LinePeak::shadow_below) the id steps by one.
   bool use_laser_shadows = true;
   // Beyond the paper: across a gap onto a nearer surface's top flank (LinePeak::flank_below)
