@@ -316,9 +316,13 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
     // 0.70 % of its area with the slivers across the dropped nose and chin, 0.27 % without
     // (coverage 50.3 -> 49.9 %). On realistic photos the same limit took 0.01-0.10 points of
     // the ball's coverage at 6 of 30 seeds, all of it right surface: it stays off there.
+    // The limit is the longest gap hole filling bridges in such a photo (30 px at 640 px, not
+    // 60): a face longer than that lies across a hole filling left open, like the strips of
+    // the face's lines across a dropped nose. Harsh head, seeds 1-30: faces off 0.52 -> 0.21 %
+    // of the area, the right surface covered 51.48 -> 51.41 % (ball -0.13, pot -0.08 points).
     MeshOptions mesh = options.mesh;
     if (result.labelling.loses_lines && mesh.max_image_edge_px == 0) {
-      mesh.max_image_edge_px = options.holes.max_gap_px;
+      mesh.max_image_edge_px = std::min(options.holes.max_gap_px, options.holes.max_gap_px_when_lines_lost);
     }
     // Faces across lost lines must agree with the lines labelling dropped. Not in a photo that
     // loses lines, where a gap of several lines is as likely lines lost as a hole and the ids at

@@ -246,8 +246,9 @@ TEST(HoleFill, LeavesAGapOpenOverLinesSeenButNotPlaced) {
 TEST(HoleFill, TheMeshDoesNotSpanAGapFillingWouldNotBridge) {
   // Lines 4-6, 8 px apart, with a gap at the same place: 40 px (200-238) may be spanned by
   // faces; 66 px (198-264, 28 mm at 450 mm: within the faces' 3D limit of 30 mm) is longer than
-  // a 60 px limit (Reconstruct's in a photo that loses lines: hole filling's max_gap_px), and
-  // no face lies across it unless the limit is off (the default).
+  // a 60 px limit (hole filling's max_gap_px; Reconstruct's limit in a photo that loses lines
+  // is the 30 px it bridges there), and no face lies across it unless the limit is off (the
+  // default).
   const Rig rig = MakePrototypeRig();
   auto faces_in_gap = [&](int gap_end, double max_image_edge_px) {
     std::vector<Sample3D> samples;

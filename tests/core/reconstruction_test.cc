@@ -151,7 +151,7 @@ const std::map<std::string, Bounds>& ExpectedBounds() {
       // (Step 9's consensus drops what the lost-line rules disagree on: the head's lower face,
       // part of the pot's lower body and of the ball's rim.)
       {"sphere/harsh", {1.0, 0.01, 0.61, 0.98, 0.006, true}},
-      {"head/harsh", {1.0, 0.01, 0.49, 0.995, 0.004, true}},
+      {"head/harsh", {1.0, 0.01, 0.49, 0.995, 0.001, true}},
       {"pot/harsh", {1.0, 0.01, 0.45, 0.995, 0.001, true}},
   };
   return bounds;

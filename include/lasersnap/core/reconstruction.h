@@ -489,8 +489,9 @@ struct MeshOptions {
   double max_unplaced_line_offset = 0.3;
   // No face has an image edge longer than this (pixels at 640 px, scaled with the photo; 0 =
   // off). In a photo that loses lines (Labelling::loses_lines) Reconstruct sets it to the
-  // longest gap hole filling bridges (HoleFillOptions::max_gap_px): a longer face lies across a
-  // hole left open (slivers across the dropped nose and chin under a dim laser).
+  // longest gap hole filling bridges there (HoleFillOptions::max_gap_px_when_lines_lost): a
+  // longer face lies across a hole left open (slivers across the dropped nose and chin under a
+  // dim laser).
   double max_image_edge_px = 0.0;
   void Check() const;
 };
