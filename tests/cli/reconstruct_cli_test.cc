@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "../test_util.h"
 #include "lasersnap/core/rig.h"
@@ -145,6 +146,30 @@ TEST_F(ReconstructCli, BadInputExitsThreeAndWritesNothing) {
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     EXPECT_EQ(test::ReadWholeFile(keep), "precious");
   }
+}
+
+// Photos of another size than the rig's: refused (exit 3, nothing written) unless the user
+// asks for them to be resized (--allow-rescale); the pair at twice the size, shrunk back,
+// reconstructs about as the original does.
+TEST_F(ReconstructCli, PhotosOfAnotherSizeNeedAllowRescale) {
+  for (const std::string name : {"laser", "texture"}) {
+    cv::Mat big;
+    cv::resize(cv::imread((dir_->path() / (name + ".png")).string()), big, cv::Size(1280, 960), 0, 0, cv::INTER_CUBIC);
+    cv::imwrite((dir_->path() / (name + "_1280.png")).string(), big);
+  }
+  const std::string big_inputs =
+      "--laser " + P("laser_1280.png") + " --texture " + P("texture_1280.png") + " --rig " + P("rig.yml");
+  const auto refused = RunLasersnap("reconstruct " + big_inputs + " --output " + P("big.ply"));
+  EXPECT_EQ(refused.exit_code, 3) << refused.err;
+  EXPECT_NE(refused.err.find("1280x960"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("--allow-rescale"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(dir_->path() / "big.ply"));
+
+  ASSERT_EQ(RunLasersnap("reconstruct " + big_inputs + " --allow-rescale --output " + P("big.ply")).exit_code, 0);
+  ASSERT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("own.ply")).exit_code, 0);
+  const double big = static_cast<double>(ReadPly(dir_->path() / "big.ply").NumVertices());
+  const double own = static_cast<double>(ReadPly(dir_->path() / "own.ply").NumVertices());
+  EXPECT_NEAR(big / own, 1.0, 0.1) << big << " vs " << own;
 }
 
 TEST_F(ReconstructCli, NoLinesOrNoTopLineExitsFour) {
