@@ -208,12 +208,15 @@ std::vector<Segment> SplitAtTextureEdges(std::vector<Segment> segments, float br
       // turns into the lip below it, the nose's line can run on at the same row into the
       // lip's line three ids further (harsh head, noise seed 3: texture 65 -> 124 over four
       // columns, 1.54x in the two-peak windows); the windows a peak apart each side of the
-      // step see it whole.
+      // step see it whole. On lit sides only, as across a bridged dropout: where a line enters
+      // a dark band gently (the pot's, at its shoulder's limbs) the pieces inside are too dim
+      // to place, and the cut only loses them (realistic pot, seeds 1-30: coverage 92.93 ->
+      // 93.08 % with this).
       bool ramp = false;
       if (ramp_ratio > 0 && i >= 3 * w && i + 2 * w < n) {
         const float ramp_before = 0.5f * (p[i - 3 * w].albedo + p[i - 2 * w].albedo);
         const float ramp_after = 0.5f * (p[i + w].albedo + p[i + 2 * w].albedo);
-        ramp = std::min(ramp_before, ramp_after) > 0.f &&
+        ramp = std::min(ramp_before, ramp_after) >= kMinValleySideOfBright * bright &&
                std::max(ramp_before, ramp_after) > ramp_ratio * std::min(ramp_before, ramp_after);
       }
       if (dip || ramp || texture_steps(lo, hi, i)) {

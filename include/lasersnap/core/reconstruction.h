@@ -148,9 +148,10 @@ struct SegmentOptions {
   // Beyond the paper: a line is also cut where the texture under it ramps by this factor over
   // a few columns (two peaks each side, one peak clear of the step) rather than stepping: the
   // underside of a nose turning into the lip below it, where the nose's line can run on into
-  // the lip's, ids apart, at the same row. 0 = off; only with max_albedo_ratio on. Harsh head at 640 px, noise seeds 1-30:
-  // > 4 mm mean 0.461 -> 0.224 %, worst 6.04 -> 1.07 %; realistic head 0.110 -> 0.105 % (worst
-  // 0.186 -> 0.172 %), realistic pot 0.050 -> 0.037 % (its coverage 93.16 -> 92.93 %).
+  // the lip's, ids apart, at the same row. On lit surfaces only; 0 = off; only with
+  // max_albedo_ratio on. Harsh head at 640 px, noise seeds 1-30: > 4 mm mean 0.461 -> 0.223 %,
+  // worst 6.04 -> 1.07 %; realistic head 0.110 -> 0.105 % (worst 0.186 -> 0.172 %), realistic
+  // pot 0.050 -> 0.045 % (its coverage 93.16 -> 93.08 %).
   double max_ramp_albedo_ratio = 1.6;
   // Beyond the paper: a line is also cut at a narrow valley of the texture under it (below this
   // share of both sides, on a lit surface): the dark rim of a nearer surface. 0 = off; only
@@ -259,7 +260,7 @@ struct LabelOptions {
   // The depth check extrapolates a segment's depth from two lines on one side across a nearer
   // surface's rim or a laser shadow between them and it (LinePeak::rim_below, shadow_below).
   // Off (the default), such columns predict nothing: the far surface does not continue across
-  // that gap. Harsh head at 640 px, seeds 1-30, with the texture ramps cut: > 4 mm mean 0.224 ->
+  // that gap. Harsh head at 640 px, seeds 1-30, with the texture ramps cut: > 4 mm mean 0.223 ->
   // 0.180 %, worst 1.07 -> 0.62 % (seed 3: two fragments of the nose's top two ids off); the
   // realistic ball's coverage 89.69 -> 89.60 %, the other realistic scenes within 0.01 points.
   bool extrapolate_depth_across_rims = false;
