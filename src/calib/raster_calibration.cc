@@ -341,8 +341,8 @@ WallLines FitWallLines(const LinePeaks& peaks, const CameraIntrinsics& fit_camer
         const WallLine& b = out.lines[static_cast<size_t>(i + 1)];
         ThrowNothingToReconstruct(
             what + ": a laser line is missing between lines " + std::to_string(i) + " and " +
-            std::to_string(i + 1) + " (rows " + Fixed((a.v_at_axis_px + 0.5) / working_scale - 0.5, 1) + " and " +
-            Fixed((b.v_at_axis_px + 0.5) / working_scale - 0.5, 1) + " px, spacing " +
+            std::to_string(i + 1) + " (rows " + Fixed(FromResizedPixel(a.v_at_axis_px, working_scale), 1) +
+            " and " + Fixed(FromResizedPixel(b.v_at_axis_px, working_scale), 1) + " px, spacing " +
             Fixed(spacing[static_cast<size_t>(i)] * unit_px / working_scale, 1) + " px where about " +
             Fixed(expected * unit_px / working_scale, 1) +
             " px is expected); the angles would be assigned to the wrong planes: retake the photo with every line visible");
@@ -509,12 +509,12 @@ struct WorkingWall {
 };
 
 // Lines found on a photo shrunk to (sx, sy) of its width and height, in the photo's pixels: a
-// working pixel (x, y) is at ((x + 0.5) / sx - 0.5, (y + 0.5) / sy - 0.5) there (cv::resize's
-// pixel centres; sx and sy differ when the size does not divide). Normalised fits are the same
-// at either size; pixel fits (the ruler path) are remapped term by term.
+// working pixel (x, y) is at (FromResizedPixel(x, sx), FromResizedPixel(y, sy)) there
+// (cv::resize's pixel centres; sx and sy differ when the size does not divide). Normalised
+// fits are the same at either size; pixel fits (the ruler path) are remapped term by term.
 void ToPhotoPixels(WallLines& lines, cv::Size photo_size, double sx, double sy) {
-  auto px = [sx](double x) { return (x + 0.5) / sx - 0.5; };
-  auto py = [sy](double y) { return (y + 0.5) / sy - 0.5; };
+  auto px = [sx](double x) { return FromResizedPixel(x, sx); };
+  auto py = [sy](double y) { return FromResizedPixel(y, sy); };
   auto point = [&](const cv::Point2f& p) { return cv::Point2f(static_cast<float>(px(p.x)), static_cast<float>(py(p.y))); };
   lines.image_size = photo_size;
   if (lines.normalized) {
@@ -569,7 +569,7 @@ WallLines FindWallLinesInPixels(const cv::Mat& wall_bgr, double axis_column_px,
   identity.image_width = working.image.cols;
   identity.image_height = working.image.rows;
   WallLines lines = FitWallLines(WallPeaks(working.image, options, what), identity, false,
-                                 (axis_column_px + 0.5) * working.sx - 0.5, options, what, working.sy);
+                                 ToResizedPixel(axis_column_px, working.sx), options, what, working.sy);
   if (working.shrunk()) ToPhotoPixels(lines, wall_bgr.size(), working.sx, working.sy);
   return lines;
 }

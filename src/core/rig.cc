@@ -164,8 +164,8 @@ CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size
   k(0, 0) *= sx;
   k(0, 1) *= sx;
   k(1, 1) *= sy;
-  k(0, 2) = (k(0, 2) + 0.5) * sx - 0.5;
-  k(1, 2) = (k(1, 2) + 0.5) * sy - 0.5;
+  k(0, 2) = ToResizedPixel(k(0, 2), sx);
+  k(1, 2) = ToResizedPixel(k(1, 2), sy);
   return resized;
 }
 

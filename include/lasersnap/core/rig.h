@@ -77,6 +77,10 @@ cv::Mat PrepareImageForRig(const cv::Mat& image, const Rig& rig, const std::stri
 // coordinates) and the raster unchanged.
 Rig RigForImageSize(const Rig& rig, cv::Size size);
 CameraIntrinsics IntrinsicsForImageSize(const CameraIntrinsics& camera, cv::Size size);
+// That mapping along one axis: a pixel coordinate x of the image is (x + 0.5) s - 0.5 in the
+// image resized by s along it; and back from the resized image.
+inline double ToResizedPixel(double x, double s) { return (x + 0.5) * s - 0.5; }
+inline double FromResizedPixel(double x, double s) { return (x + 0.5) / s - 0.5; }
 
 // Photos of `size` shrunk by the smallest whole factor that brings their width to max_width or
 // less (each side rounded, at least 1 px); `size` itself when max_width is 0 or they fit.
