@@ -21,6 +21,7 @@
 #include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/reconstruction.h"
+#include "by_column.h"
 
 namespace lasersnap {
 
@@ -73,25 +74,18 @@ std::map<int, std::vector<int>> ByLine(const std::vector<Sample3D>& samples,
 void TrimRunEndsAtOcclusionEdges(const std::vector<Sample3D>& samples, const std::map<int, std::vector<int>>& lines,
                                  double spacing_px, const CleanupOptions& options, std::vector<bool>& alive) {
   if (options.edge_trim_px <= 0 || samples.empty()) return;
-  // Alive samples by column (a counting sort: column u holds order[first[u] .. first[u + 1])),
-  // for the look beyond each run's end.
+  // Alive samples by column (column u holds order[first[u] .. first[u + 1])), for the look
+  // beyond each run's end.
   int max_u = 0;
   for (const Sample3D& s : samples) max_u = std::max(max_u, static_cast<int>(std::lround(s.pixel[0])));
-  std::vector<int> first(static_cast<size_t>(max_u) + 2, 0), order;
-  auto column_of = [&](size_t i) { return alive[i] ? static_cast<int>(std::lround(samples[i].pixel[0])) : -1; };
-  for (size_t i = 0; i < samples.size(); ++i) {
-    const int u = column_of(i);
-    if (u >= 0) ++first[u + 1];
-  }
-  for (size_t u = 1; u < first.size(); ++u) first[u] += first[u - 1];
-  order.resize(first.back());
-  {
-    std::vector<int> next(first.begin(), first.end() - 1);
+  const ByColumn<int> alive_by_column = ByColumn<int>::Build(max_u + 1, [&](auto&& fn) {
     for (size_t i = 0; i < samples.size(); ++i) {
-      const int u = column_of(i);
-      if (u >= 0) order[next[u]++] = static_cast<int>(i);
+      const int u = alive[i] ? static_cast<int>(std::lround(samples[i].pixel[0])) : -1;
+      if (u >= 0) fn(u, static_cast<int>(i));
     }
-  }
+  });
+  const std::vector<int>& first = alive_by_column.first;
+  const std::vector<int>& order = alive_by_column.items;
   const int reach_px = static_cast<int>(std::ceil(options.occlusion_search_px));
   const float half_spacing_px = static_cast<float>(0.5 * spacing_px);
   // Runs break where samples of a line are more than two sample steps apart along u.

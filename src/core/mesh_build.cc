@@ -10,7 +10,7 @@
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
 #include "lasersnap/core/reconstruction.h"
-#include "rows_by_column.h"
+#include "by_column.h"
 
 namespace lasersnap {
 
@@ -84,7 +84,7 @@ bool AgreesWithUnplacedLines(const RowsByColumn& unplaced, const Sample3D& a, co
   const double fx = rig.camera.fx(), fy = rig.camera.fy(), cx = rig.camera.cx(), cy = rig.camera.cy();
   for (int u = u0; u <= u1; ++u) {
     for (int i = unplaced.first[u]; i < unplaced.first[u + 1]; ++i) {
-      const float x = static_cast<float>(u), y = unplaced.row[i];
+      const float x = static_cast<float>(u), y = unplaced.items[i];
       if (y < v0 || y > v1) continue;
       const float s0 = side(pa, pb, x, y), s1 = side(pb, pc, x, y), s2 = side(pc, pa, x, y);
       if (!((s0 >= 0 && s1 >= 0 && s2 >= 0) || (s0 <= 0 && s1 <= 0 && s2 <= 0))) continue;

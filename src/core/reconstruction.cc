@@ -15,7 +15,7 @@
 #include "lasersnap/core/delaunay_2.h"
 #include "lasersnap/core/error.h"
 #include "lasersnap/core/raster_geometry.h"
-#include "rows_by_column.h"
+#include "by_column.h"
 
 namespace lasersnap {
 
@@ -97,13 +97,13 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
 // Reconstruct starts step 1 when the segments are grouped, so that it overlaps labelling, and
 // step 2 when they are labelled, so that it overlaps line tracking (which only adds peaks: the
 // candidates stay what they were); ReconstructFromLabels does steps 1 and 2 at once.
-// By column, then row (RowsByColumn, each column sorted): the triangulation's ids index row.
+// By column, then row (RowsByColumn, each column sorted): the triangulation's ids index items.
 struct SampleCandidates : RowsByColumn {
   int Find(int u, float v) const {  // index of the candidate at (u, v), -1 if none
     if (u < 0 || u + 1 >= static_cast<int>(first.size())) return -1;
-    const auto begin = row.begin() + first[u], end = row.begin() + first[u + 1];
+    const auto begin = items.begin() + first[u], end = items.begin() + first[u + 1];
     const auto it = std::lower_bound(begin, end, v);
-    return it != end && *it == v ? static_cast<int>(it - row.begin()) : -1;
+    return it != end && *it == v ? static_cast<int>(it - items.begin()) : -1;
   }
 };
 
@@ -146,7 +146,7 @@ SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, cons
       }
     }
   })};
-  for (int u = 0; u < width; ++u) std::sort(c.row.begin() + c.first[u], c.row.begin() + c.first[u + 1]);
+  for (int u = 0; u < width; ++u) std::sort(c.items.begin() + c.first[u], c.items.begin() + c.first[u + 1]);
   return c;
 }
 
@@ -154,7 +154,7 @@ SampleCandidates FindSampleCandidates(const std::vector<Segment>& segments, cons
 std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const std::vector<Segment>& segments,
                                        const Rig& rig, const TriangulationOptions& options) {
   const int step = SampleStepPx(options, rig);
-  std::vector<char> unlabelled(candidates.row.size(), 1);
+  std::vector<char> unlabelled(candidates.items.size(), 1);
   for (const Segment& s : segments) {
     if (!IsSampledSegment(s, rig)) continue;
     for (const LinePeak& p : s.peaks) {
@@ -169,10 +169,10 @@ std::vector<char> UnlabelledCandidates(const SampleCandidates& candidates, const
 // Starts the task of steps 1-4 on the second core; steps 2-4 wait for their promises.
 void StartTriangulation(PendingTriangulation& pending) {
   std::vector<cv::Point2d> pixels;
-  pixels.reserve(pending.candidates.row.size());
+  pixels.reserve(pending.candidates.items.size());
   const SampleCandidates& candidates = pending.candidates;
   for (int u = 0; u + 1 < static_cast<int>(candidates.first.size()); ++u) {
-    for (int i = candidates.first[u]; i < candidates.first[u + 1]; ++i) pixels.emplace_back(u, candidates.row[i]);
+    for (int i = candidates.first[u]; i < candidates.first[u + 1]; ++i) pixels.emplace_back(u, candidates.items[i]);
   }
   pending.building = std::async(std::launch::async, [pixels = std::move(pixels), unlabelled_ready = pending.unlabelled_ready.get_future(),
                                                      finish_ready = pending.finish_ready.get_future()]() mutable {
@@ -242,7 +242,7 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   }
   // Each untracked sample's candidate; the candidates left without a sample go in step 3.
   TriangulationFinish finish;
-  finish.sample_of.assign(started->candidates.row.size(), -1);
+  finish.sample_of.assign(started->candidates.items.size(), -1);
   bool all_found = true;
   for (size_t i = 0; i < result.samples.size() && all_found; ++i) {
     const Sample3D& s = result.samples[i];
