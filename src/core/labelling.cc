@@ -1354,9 +1354,22 @@ void RefineByMajority(const std::vector<std::vector<Neighbour>>& graph, const st
 }
 
 // 4. Lines never cross: drops the labelled segments that break the downward order of ids in
-// some column, worst first.
+// some column, worst first. Each pass drops those whose share of crossing columns is at least
+// half the worst one's; once the segments wrong along their course are gone, what crosses is
+// local (a line's two pieces overlapping by a few columns where it steps at a lip's corner, a
+// stray peak), the worst share is a few percent, and the rule would go on dropping whole lines
+// for two or three columns each. A segment too long for the depth check to verify (the
+// skeleton, min_solid_peaks) that crosses in under kMaxToleratedCrossingShare of its columns is
+// kept. Measured on the clean head at 1600 px: 57 segments went, among them lines of 272 and
+// 282 peaks, and a fragment whose only neighbour was one of them was then moved one id off
+// by the depth check (8.7 mm); kept: no vertex > 4 mm (was 0.014 %), coverage 91.3 -> 92.6 %.
+// 1280 px, seeds 1-3: the realistic head's > 4 mm 0.091 -> 0.055 %. At 640 px
+// (seeds 1-30, realistic and harsh) and elsewhere nothing changes. Keeping shorter segments
+// too (down to 24 peaks per 640 px) kept wrong fragments: the harsh head at 640 px, seed 2,
+// 0.17 -> 0.85 %; the realistic head at 1600 px, one seed of six 0.08 -> 0.20 %.
+constexpr double kMaxToleratedCrossingShare = 0.1;
 void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments,
-                      const std::vector<int>& label, std::vector<char>& labelled) {
+                      const std::vector<int>& label, int min_solid_peaks, std::vector<char>& labelled) {
   const int width = static_cast<int>(columns.size()), num_segments = static_cast<int>(segments.size());
   std::vector<int> violations(num_segments);
   std::vector<int> crossing_columns, still_crossing;
@@ -1392,7 +1405,10 @@ void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std:
     }
     for (int s = 0; s < num_segments; ++s) {
       const double share = violations[s] / static_cast<double>(segments[s].peaks.size());
-      if (violations[s] > 0 && share >= 0.5 * worst) labelled[s] = false;
+      const bool solid = static_cast<int>(segments[s].peaks.size()) > min_solid_peaks;
+      if (violations[s] > 0 && share >= 0.5 * worst && !(solid && share < kMaxToleratedCrossingShare)) {
+        labelled[s] = false;
+      }
     }
   }
 }
@@ -1403,7 +1419,7 @@ void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std:
 // ambiguous ones (dropped, not guessed) are not placed.
 void PlaceIslands(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments,
                   const LineSpacing& spacing, const LabelOptions& options, const std::vector<char>& weak,
-                  const std::vector<char>& ambiguous, int main_comp, std::vector<int>& label,
+                  const std::vector<char>& ambiguous, int main_comp, int min_solid_peaks, std::vector<int>& label,
                   std::vector<char>& labelled, std::vector<int>& component) {
   const int num_segments = static_cast<int>(segments.size());
   for (int pass = 0; pass < 4; ++pass) {
@@ -1481,7 +1497,7 @@ void PlaceIslands(const std::vector<std::vector<Entry>>& columns, const std::vec
       placed_any = true;
     }
     if (!placed_any) break;
-    EnforceLineOrder(columns, segments, label, labelled);
+    EnforceLineOrder(columns, segments, label, min_solid_peaks, labelled);
   }
 }
 
@@ -1638,11 +1654,14 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (options.drop_unreached_segments) DropUnreachedSegments(graph, component, label, roots.front(), labelled);
 
   // 4. Lines never cross.
-  auto enforce_order = [&]() { EnforceLineOrder(columns, segments, label, labelled); };
+  // Segments longer than the depth check verifies: the skeleton (step 4's tolerance).
+  const int solid_peaks = kMaxCheckedLengthAt640 * WidthScale(rig);
+  auto enforce_order = [&]() { EnforceLineOrder(columns, segments, label, solid_peaks, labelled); };
   enforce_order();
 
   // 3. Islands and other components.
-  PlaceIslands(columns, segments, spacing, options, weak, ambiguous, main_comp, label, labelled, component);
+  PlaceIslands(columns, segments, spacing, options, weak, ambiguous, main_comp, solid_peaks, label, labelled,
+               component);
 
   // 5. Top-most labelled line is line 0 (TopMostLine). A line is only taken as the top one when
   // it has real extent, and one of its segments must span half the minimum extent at least:
