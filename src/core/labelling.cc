@@ -1362,7 +1362,7 @@ void RefineByMajority(const std::vector<std::vector<Neighbour>>& graph, const st
 // skeleton, min_solid_peaks) that crosses in under kMaxToleratedCrossingShare of its columns is
 // kept. Measured on the clean head at 1600 px: 57 segments went, among them lines of 272 and
 // 282 peaks, and a fragment whose only neighbour was one of them was then moved one id off
-// by the depth check (8.7 mm); kept: no vertex > 4 mm (was 0.014 %), coverage 91.3 -> 92.6 %.
+// by the depth check (8.7 mm); kept: no vertex > 4 mm (was 0.014 %), coverage 91.3 -> 93.5 %.
 // 1280 px, seeds 1-3: the realistic head's > 4 mm 0.091 -> 0.055 %. At 640 px
 // (seeds 1-30, realistic and harsh) and elsewhere nothing changes. Keeping shorter segments
 // too (down to 24 peaks per 640 px) kept wrong fragments: the harsh head at 640 px, seed 2,
@@ -1654,8 +1654,10 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   if (options.drop_unreached_segments) DropUnreachedSegments(graph, component, label, roots.front(), labelled);
 
   // 4. Lines never cross.
-  // Segments longer than the depth check verifies: the skeleton (step 4's tolerance).
-  const int solid_peaks = kMaxCheckedLengthAt640 * WidthScale(rig);
+  // The skeleton's lines for step 4's tolerance: longer than the depth check verifies, per 640 px
+  // of width (not WidthScale's whole factor: at 1600 px a 228-peak line of the upper lip, 12
+  // crossing columns, went with 240; coverage 92.6 % instead of 93.5 %).
+  const int solid_peaks = static_cast<int>(std::lround(kMaxCheckedLengthAt640 * rig.camera.image_width / 640.0));
   auto enforce_order = [&]() { EnforceLineOrder(columns, segments, label, solid_peaks, labelled); };
   enforce_order();
 

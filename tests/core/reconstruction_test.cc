@@ -1074,7 +1074,7 @@ TEST(Reconstruction, CleanHeadAt1600HasNoVertexOffItsLine) {
   const Metrics m = MeasureAtWidth("head", "clean", 1600);
   EXPECT_EQ(m.over_4mm, 0.0);
   EXPECT_GE(m.ids_right, 0.9999);
-  EXPECT_GE(m.coverage, 0.92);  // measured 92.6 % (91.3 % with the lines dropped)
+  EXPECT_GE(m.coverage, 0.93);  // measured 93.5 % (91.3 % with the lines dropped)
 }
 
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
