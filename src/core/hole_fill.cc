@@ -2,7 +2,7 @@
 // gap length is bounded (in pixels and mm), ends whose depths differ a lot (an occlusion edge,
 // not a hole) are not bridged, and gaps that run to the edge of a line are left open (Figure 12's
 // eyebrow case: never a wild extrapolation), nor where other lines cross the bridge's place (a
-// nearer surface hid the line there).
+// nearer surface hid the line there) or a nearer surface lies right under it (its top flank).
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -22,6 +22,9 @@ void HoleFillOptions::Check() const {
 }
 
 namespace {
+// A sample nearer than the bridge by this share of its depth is on another surface.
+constexpr double kOccluderDepthStep = 0.03;
+
 // Cubic Hermite between p1 and p2 with tangents (per unit t) m1, m2.
 cv::Vec3d Hermite(const cv::Vec3d& p1, const cv::Vec3d& m1, const cv::Vec3d& p2, const cv::Vec3d& m2,
                   double t) {
@@ -208,6 +211,24 @@ std::vector<Sample3D> FillHoles(const std::vector<Sample3D>& samples, const Rig&
       if (free && !occupied_peaks.empty()) free = !held_by(occupied_rows, half_spacing, first, last);
       for (size_t i = first; i < last && free; ++i) {
         const float u = static_cast<float>(pixels[i].x), v = static_cast<float>(pixels[i].y);
+        // The nearest sample below the bridge in its column: on a nearer surface, the
+        // bridge lies across that surface's top. The camera, above the source, sees the top
+        // flank the laser leaves dark; the line was cut by the laser shadow the surface casts
+        // up onto the farther one, and the bridge would lay the farther surface over the
+        // nearer one's flank. Measured at 1600 px over noise seeds 1-3: the clean head's line 21
+        // was bridged across the nose's top (7 of 10 such samples more than 1 mm off, up to
+        // 2.4 mm): RMS 0.118 -> 0.108 mm; realistic head > 4 mm 0.067 -> 0.018 % (coverage
+        // 92.95 -> 92.56 %), harsh head 0.162 -> 0.130 %; at 1280 px the harsh head 0.213 ->
+        // 0.180 %, all else the same; at 640 px nothing changes (seeds 1-4, all presets). A step
+        // of 1.5-4.5 % of the depth gives the same; 6 % finds none.
+        const Sample3D* below = nullptr;
+        for (int bi = bucket_of(u - 0.5 * step); bi <= bucket_of(u + 0.5 * step); ++bi) {
+          for (const Sample3D* m : bucket[bi]) {
+            if (std::abs(m->pixel[0] - u) > 0.5f * step || m->pixel[1] <= v) continue;
+            if (!below || m->pixel[1] < below->pixel[1]) below = m;
+          }
+        }
+        if (below && below->point_in_cam_mm[2] < (1.0 - kOccluderDepthStep) * new_points[i].z) free = false;
         for (int bi = bucket_of(u - 0.5 * step); bi <= bucket_of(u + 0.5 * step) && free; ++bi) {
           for (const Sample3D* m : bucket[bi]) {
             if (m->line_id == new_ids[i] || std::abs(m->pixel[0] - u) > 0.5f * step) continue;

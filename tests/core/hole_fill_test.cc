@@ -17,14 +17,15 @@
 namespace lasersnap {
 namespace {
 
-// Samples of one line on a flat wall at 450 mm, every 2nd column of [u0, u1), at image row v.
-void AddLine(std::vector<Sample3D>& out, const Rig& rig, int u0, int u1, double v, int id) {
+// Samples of one line on a flat wall at z_mm (450 mm unless said), every 2nd column of
+// [u0, u1), at image row v.
+void AddLine(std::vector<Sample3D>& out, const Rig& rig, int u0, int u1, double v, int id, double z = 450.0) {
   const double fx = rig.camera.camera_matrix(0, 0), cx = rig.camera.camera_matrix(0, 2);
   const double fy = rig.camera.camera_matrix(1, 1), cy = rig.camera.camera_matrix(1, 2);
   for (int u = u0; u < u1; u += 2) {
-    const double z = 450.0;
     Sample3D s;
-    s.point_in_cam_mm = cv::Vec3f(static_cast<float>((u - cx) / fx * z), static_cast<float>((v - cy) / fy * z), 450.f);
+    s.point_in_cam_mm = cv::Vec3f(static_cast<float>((u - cx) / fx * z), static_cast<float>((v - cy) / fy * z),
+                                  static_cast<float>(z));
     s.pixel = cv::Vec2f(static_cast<float>(u), static_cast<float>(v));
     s.line_id = id;
     out.push_back(s);
@@ -194,6 +195,26 @@ TEST(HoleFill, LeavesAGapOpenUnderALineSeveralIdsAwayCloseAbove) {
   };
   EXPECT_EQ(with_line_above(2), 0);
   EXPECT_EQ(with_line_above(3), 20);
+}
+
+TEST(HoleFill, LeavesAGapOpenOverTheTopOfANearerSurface) {
+  // A nose's top seen from the camera, above the source: line 5 is cut over u 200-238 by the
+  // laser shadow the nose casts up onto the face, and under the gap the first samples are
+  // the nose's own (its top flank stays dark), 20 px down and 20 mm nearer. A bridge there
+  // would lay the face over the nose's flank. The same line at the face's depth (a hole with
+  // the face's next line below it) leaves the bridge free.
+  const Rig rig = MakePrototypeRig();
+  auto filled_over = [&](double z_below_mm) {
+    std::vector<Sample3D> samples;
+    AddLine(samples, rig, 100, 200, 150.0, 5);
+    AddLine(samples, rig, 240, 340, 150.0, 5);
+    AddLine(samples, rig, 100, 200, 158.0, 6);
+    AddLine(samples, rig, 240, 340, 158.0, 6);
+    AddLine(samples, rig, 196, 244, 170.0, 6, z_below_mm);
+    return CountOfLine(FillHoles(samples, rig, HoleFillOptions{}), 5);
+  };
+  EXPECT_EQ(filled_over(430.0), 0);
+  EXPECT_EQ(filled_over(450.0), 20);
 }
 
 TEST(HoleFill, LeavesAGapOpenWhereAnUnplacedLineRunsAlongIt) {
