@@ -307,6 +307,10 @@ void FinishFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, 
   timer.Run("mesh", [&] {
     EditableDelaunay2D& dt = triangulation();
     const int n = static_cast<int>(result.samples.size());
+    // Cut ends (Sample3D::cut_end) leave the mesh; removing one that is already out is a no-op.
+    for (int i = 0; i < n; ++i) {
+      if (result.samples[i].cut_end) dt.Remove(i);
+    }
     for (size_t k = 0; k < result.filled.size(); ++k) {
       dt.Insert({result.filled[k].pixel[0], result.filled[k].pixel[1]}, n + static_cast<int>(k));
     }

@@ -110,6 +110,42 @@ TEST(LineExtraction, ALineCutByAnOcclusionEdgeIsLopsidedAndNotTriangulated) {
   EXPECT_EQ(per_line[1], 320);
 }
 
+TEST(LineExtraction, TheNarrowEndsOfALineOverAShadowAreMarkedCut) {
+  // A line of 5.5 px whose last four peaks lie over a laser shadow and narrow to 3-4 px (an
+  // occluder takes the lower part of the beam): they are marked cut ends, walking in from the
+  // end; the same narrow peaks with nothing under them, or one in the middle, are not.
+  auto line = [](bool flagged, int narrow_from) {
+    Segment s;
+    s.line_id = 20;
+    for (int u = 100; u < 140; ++u) {
+      LinePeak p;
+      p.u = u;
+      p.v = 200.f;
+      p.intensity = 150.f;
+      p.width_px = u >= narrow_from && u < narrow_from + 4 ? 3.0f + 0.25f * (u - narrow_from) : 5.5f;
+      p.shadow_below = flagged && u >= narrow_from;
+      s.peaks.push_back(p);
+    }
+    return std::vector<Segment>{s};
+  };
+  TriangulationOptions triangulation;
+  triangulation.sample_step_px = 1;
+  const Rig rig = MakePrototypeRig(640);
+  auto cut_columns = [&](const std::vector<Segment>& segments) {
+    std::vector<int> cut;
+    for (const Sample3D& s : TriangulateSegments(segments, rig, triangulation)) {
+      if (s.cut_end) cut.push_back(static_cast<int>(s.pixel[0]));
+    }
+    return cut;
+  };
+  EXPECT_EQ(cut_columns(line(true, 136)), (std::vector<int>{136, 137, 138, 139}));
+  EXPECT_TRUE(cut_columns(line(false, 136)).empty());
+  EXPECT_TRUE(cut_columns(line(true, 120)).empty());  // narrow in the middle: the end is whole
+  triangulation.min_cut_end_width_ratio = 0.0;
+  EXPECT_TRUE(cut_columns(line(true, 136)).empty());
+  EXPECT_EQ(TriangulateSegments(line(true, 136), rig, triangulation).size(), 40u);  // all kept as samples
+}
+
 TEST(LineExtraction, EstimatedThresholdSeparatesNoiseFromLines) {
   const cv::Mat img = DrawLines({40, 47, 54, 61, 120, 127}, 0.0, 60, 25, 3.0);
   LineExtractionOptions opt;

@@ -1059,20 +1059,23 @@ TEST(Reconstruction, CleanHeadAt1280MeetsTheCleanTargets) {
   // The clean targets hold at 1280 px too: no vertex more than 4 mm off, RMS <= 0.1 mm. Until
   // the texture cut took the mixed-pixel ends off the lines (a strip of the nose's edge left
   // at the start of the face's line after it, segments.cc), one vertex at the nose was 17 mm
-  // off (0.014 %); at 1600 px four were (see CleanHeadAt1600HasNoVertexOffItsLine).
+  // off (0.014 %); at 1600 px four were (see CleanHeadAt1600MeetsTheCleanTargets).
   const Metrics m = MeasureAtWidth("head", "clean", 1280);
   EXPECT_EQ(m.over_4mm, 0.0);
-  EXPECT_LE(m.rms_mm, 0.1);  // measured 0.098 mm
+  EXPECT_LE(m.rms_mm, 0.1);  // measured 0.073 mm (0.096 with the cut ends in the mesh)
   EXPECT_GE(m.ids_right, 0.9999);
 }
 
-TEST(Reconstruction, CleanHeadAt1600HasNoVertexOffItsLine) {
+TEST(Reconstruction, CleanHeadAt1600MeetsTheCleanTargets) {
   // At 1600 px the line order check (labelling step 4) used to drop whole lines for two or
   // three crossing columns (a line's two pieces overlapping where it steps at the lips'
   // corners); a 13-peak fragment whose only neighbour was such a line then went one id off in
   // the depth check (8.7 mm, 0.014 % of the vertices), and 4 % of the area went with the lines.
+  // Its RMS was 0.118 mm with line 21 bridged across the nose's top and the lines' ends where
+  // an occluder cuts the beam in the mesh (Sample3D::cut_end).
   const Metrics m = MeasureAtWidth("head", "clean", 1600);
   EXPECT_EQ(m.over_4mm, 0.0);
+  EXPECT_LE(m.rms_mm, 0.1);  // measured 0.090 mm
   EXPECT_GE(m.ids_right, 0.9999);
   EXPECT_GE(m.coverage, 0.93);  // measured 93.5 % (91.3 % with the lines dropped)
 }

@@ -360,6 +360,9 @@ struct Sample3D {
   int segment = -1;     // index into the segments, -1 for filled samples
   bool filled = false;  // created by hole filling (4.3.1)
   bool tracked = false;  // from a peak line tracking added (LinePeak::tracked)
+  // At a run's end where an occluder cuts the beam (TriangulationOptions::
+  // min_cut_end_width_ratio): the cleanup and hole filling judge with it, the mesh leaves it out.
+  bool cut_end = false;
 };
 
 struct TriangulationOptions {
@@ -370,6 +373,11 @@ struct TriangulationOptions {
   // Peaks whose profile is this lopsided or worse are not triangulated (triangulation.cc);
   // they still count for segments and labels. 0 keeps all.
   double min_profile_symmetry = 0.5;
+  // Beyond the paper: the peaks at a segment's end that lie over a laser shadow or a nearer
+  // surface's rim (LinePeak::shadow_below, rim_below, flank_below) and are narrower than this
+  // share of the segment's median width within 12 px per 640 px of them are marked
+  // Sample3D::cut_end, walking in from the end. 0 = off.
+  double min_cut_end_width_ratio = 0.9;
   double min_depth_mm = 50.0;
   double max_depth_mm = 5000.0;
   void Check() const;
