@@ -32,6 +32,14 @@ void AddLine(std::vector<Sample3D>& out, const Rig& rig, int u0, int u1, double 
   }
 }
 
+// Line 5 at row 150 with a 40 px gap (198 -> 240).
+std::vector<Sample3D> LineFiveWithAGap(const Rig& rig) {
+  std::vector<Sample3D> samples;
+  AddLine(samples, rig, 100, 200, 150.0, 5);
+  AddLine(samples, rig, 240, 340, 150.0, 5);
+  return samples;
+}
+
 // Lines 4-6, 8 px apart, each with the same 40 px gap (198 -> 240).
 std::vector<Sample3D> ThreeLinesWithAGap(const Rig& rig) {
   std::vector<Sample3D> samples;
@@ -48,9 +56,7 @@ long CountOfLine(const std::vector<Sample3D>& samples, int id) {
 
 TEST(HoleFill, BridgesAGapAlongItsLine) {
   const Rig rig = MakePrototypeRig();
-  std::vector<Sample3D> samples;
-  AddLine(samples, rig, 100, 200, 150.0, 5);
-  AddLine(samples, rig, 240, 340, 150.0, 5);  // a 40 px gap (198 -> 240)
+  const std::vector<Sample3D> samples = LineFiveWithAGap(rig);
   const std::vector<Sample3D> filled = FillHoles(samples, rig, HoleFillOptions{});
   ASSERT_EQ(filled.size(), 20u);  // 200, 202, ..., 238
   for (const Sample3D& s : filled) {
@@ -138,9 +144,7 @@ TEST(HoleFill, LeavesAGapOpenWhereTheTextureAlongItDips) {
   // tip, whose own lines were lost: the texture photo is dark along that bridge (the nose's
   // shadowed underside) and bright at its ends.
   const Rig rig = MakePrototypeRig();
-  std::vector<Sample3D> samples;
-  AddLine(samples, rig, 100, 200, 150.0, 5);
-  AddLine(samples, rig, 240, 340, 150.0, 5);  // the 40 px gap of BridgesAGapAlongItsLine
+  const std::vector<Sample3D> samples = LineFiveWithAGap(rig);
   cv::Mat texture(rig.camera.image_height, rig.camera.image_width, CV_8UC3, cv::Scalar(150, 160, 170));
   HoleFillOptions check;
   check.min_texture_ratio = 0.8;
@@ -186,9 +190,7 @@ TEST(HoleFill, LeavesAGapOpenUnderALineSeveralIdsAwayCloseAbove) {
   // bridged under them.
   const Rig rig = MakePrototypeRig();
   auto with_line_above = [&](int id) {
-    std::vector<Sample3D> samples;
-    AddLine(samples, rig, 100, 200, 150.0, 5);
-    AddLine(samples, rig, 240, 340, 150.0, 5);
+    std::vector<Sample3D> samples = LineFiveWithAGap(rig);
     AddLine(samples, rig, 100, 340, 158.0, 6);
     AddLine(samples, rig, 204, 236, 145.0, id);
     return CountOfLine(FillHoles(samples, rig, HoleFillOptions{}), 5);
@@ -205,9 +207,7 @@ TEST(HoleFill, LeavesAGapOpenOverTheTopOfANearerSurface) {
   // the face's next line below it) leaves the bridge free.
   const Rig rig = MakePrototypeRig();
   auto filled_over = [&](double z_below_mm) {
-    std::vector<Sample3D> samples;
-    AddLine(samples, rig, 100, 200, 150.0, 5);
-    AddLine(samples, rig, 240, 340, 150.0, 5);
+    std::vector<Sample3D> samples = LineFiveWithAGap(rig);
     AddLine(samples, rig, 100, 200, 158.0, 6);
     AddLine(samples, rig, 240, 340, 158.0, 6);
     AddLine(samples, rig, 196, 244, 170.0, 6, z_below_mm);
