@@ -58,6 +58,10 @@ int RunSimulate(int argc, char** argv) {
               "render through a lens with these OpenCV distortion coefficients (written to rig.yml); "
               "default: the rig's own")
       .Option("supersample", "N", "N x N rays per pixel (1-8) instead of the preset's")
+      .Option("backdrop-albedo", "A",
+              "albedo (0-1) of the wall 900 mm away behind the sphere, head and pot: 0.015 is black "
+              "velvet, 0.3 a room's wall, which the raster lights around the object",
+              false, "0.015")
       .Option("format", "png|jpg",
               "image format of laser.* and texture.*; jpg writes the JPEG of the round trip as is "
               "(quality 95 when the preset has none)",
@@ -86,7 +90,9 @@ int RunSimulate(int argc, char** argv) {
     }
   }
   const std::string scene_name = args.Get("scene");
-  const auto scene = sim::MakeScene(scene_name);
+  const double backdrop_albedo = args.GetDouble("backdrop-albedo");
+  if (!(backdrop_albedo >= 0.0 && backdrop_albedo <= 1.0)) ThrowUsage("option '--backdrop-albedo' must be 0-1");
+  const auto scene = sim::MakeScene(scene_name, backdrop_albedo);
   sim::ImagingOptions options = sim::ImagingPreset(args.Get("imaging"));
   const int seed = args.GetInt("seed");
   if (seed < 0) ThrowUsage("option '--seed' needs a whole number >= 0");

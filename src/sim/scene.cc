@@ -89,8 +89,8 @@ struct NeckCylinder {
 
 class SphereScene : public Scene {
  public:
-  SphereScene(const cv::Vec3d& centre, double radius, bool backdrop)
-      : centre_(centre), radius_(radius), backdrop_(backdrop) {}
+  SphereScene(const cv::Vec3d& centre, double radius, bool backdrop, double backdrop_albedo)
+      : centre_(centre), radius_(radius), backdrop_(backdrop), backdrop_albedo_(backdrop_albedo) {}
   std::optional<Hit> Intersect(const cv::Vec3d& o, const cv::Vec3d& d,
                                double t_min) const override {
     const cv::Vec3d oc = o - centre_;
@@ -110,7 +110,7 @@ class SphereScene : public Scene {
       h.albedo_rgb = cv::Vec3d::all(kAlbedoLight);
     } else {
       h.normal = FaceOrigin({0, 0, -1}, d);
-      h.albedo_rgb = cv::Vec3d::all(kBackdropAlbedo);
+      h.albedo_rgb = cv::Vec3d::all(backdrop_albedo_);
     }
     return h;
   }
@@ -124,6 +124,7 @@ class SphereScene : public Scene {
   cv::Vec3d centre_;
   double radius_;
   bool backdrop_;
+  double backdrop_albedo_;
 };
 
 class PlaneScene : public Scene {
@@ -174,7 +175,7 @@ class PlaneScene : public Scene {
 // Creases where pieces meet are sharp (no fillets).
 class HeadScene : public Scene {
  public:
-  HeadScene() {
+  explicit HeadScene(double backdrop_albedo) : backdrop_albedo_(backdrop_albedo) {
     parts_ = {
         {{0.0, -5.0, 480.0}, {70.0, 98.0, 72.0}},   // 0 face / skull
         {{0.0, 10.0, 399.0}, {11.0, 20.0, 13.0}},   // 1 nose (tip at z = 386)
@@ -204,7 +205,7 @@ class HeadScene : public Scene {
     if (part == 200) {
       h.is_object = false;
       h.normal = FaceOrigin({0, 0, -1}, d);
-      h.albedo_rgb = cv::Vec3d::all(kBackdropAlbedo);
+      h.albedo_rgb = cv::Vec3d::all(backdrop_albedo_);
       return h;
     }
     h.normal = FaceOrigin(part == 100 ? neck_.Normal(p) : parts_[part].Normal(p), d);
@@ -217,6 +218,7 @@ class HeadScene : public Scene {
   std::string Name() const override { return "head"; }
 
  private:
+  double backdrop_albedo_;
   static cv::Vec3d Albedo(const cv::Vec3d& p, int part) {
     const cv::Vec3d skin(0.82, 0.62, 0.52);
     if (part == 3) return {0.70, 0.34, 0.32};  // lips
@@ -245,7 +247,7 @@ class HeadScene : public Scene {
 class PotScene : public Scene {
  public:
   static constexpr double kAxisZ = kPotAxisZMm, kTop = kPotTopMm, kBottom = kPotBottomMm;
-  PotScene() {
+  explicit PotScene(double backdrop_albedo) : backdrop_albedo_(backdrop_albedo) {
     double max_slope = 0.0;
     r_max_ = 0.0;
     for (int i = 0; i <= 20000; ++i) {
@@ -333,7 +335,7 @@ class PotScene : public Scene {
       h.t = t_wall;
       h.point_in_scene_mm = o + t_wall * d;
       h.normal = FaceOrigin({0, 0, -1}, d);
-      h.albedo_rgb = cv::Vec3d::all(kBackdropAlbedo);
+      h.albedo_rgb = cv::Vec3d::all(backdrop_albedo_);
       h.is_object = false;
     }
     return h;
@@ -344,6 +346,7 @@ class PotScene : public Scene {
   std::string Name() const override { return "pot"; }
 
  private:
+  double backdrop_albedo_;
   static double Sq(double x) { return x * x; }
 
   static cv::Vec3d Normal(const cv::Vec3d& p) {
@@ -511,8 +514,8 @@ double PotRadiusMm(double y_mm) { return PotScene::Radius(y_mm); }
 cv::Vec3d TiltedPlaneNormal() { return Normalized(cv::Vec3d(0.3, -0.35, -1.0)); }
 
 std::unique_ptr<Scene> MakeSphereScene(const cv::Vec3d& centre_mm, double radius_mm,
-                                       bool with_backdrop) {
-  return std::make_unique<SphereScene>(centre_mm, radius_mm, with_backdrop);
+                                       bool with_backdrop, double backdrop_albedo) {
+  return std::make_unique<SphereScene>(centre_mm, radius_mm, with_backdrop, backdrop_albedo);
 }
 
 std::unique_ptr<Scene> MakePlaneScene(const cv::Vec3d& normal, const cv::Vec3d& point_mm,
@@ -538,12 +541,13 @@ std::string SceneDescription(const std::string& name) {
   ThrowUsage("unknown scene '" + name + "'; known scenes: sphere, plane, tilted-plane, head, pot");
 }
 
-std::unique_ptr<Scene> MakeScene(const std::string& name) {
-  if (name == "sphere") return MakeSphereScene(kSphereCentreMm, kSphereRadiusMm, true);
+std::unique_ptr<Scene> MakeScene(const std::string& name, double backdrop_albedo) {
+  if (!(backdrop_albedo >= 0.0 && backdrop_albedo <= 1.0)) ThrowUsage("backdrop albedo must be in [0, 1]");
+  if (name == "sphere") return MakeSphereScene(kSphereCentreMm, kSphereRadiusMm, true, backdrop_albedo);
   if (name == "plane") return MakePlaneScene({0, 0, -1}, {0, 0, kPlaneDepthMm}, false);
   if (name == "tilted-plane") return MakePlaneScene(TiltedPlaneNormal(), kTiltedPlanePointMm, true);
-  if (name == "head") return std::make_unique<HeadScene>();
-  if (name == "pot") return std::make_unique<PotScene>();
+  if (name == "head") return std::make_unique<HeadScene>(backdrop_albedo);
+  if (name == "pot") return std::make_unique<PotScene>(backdrop_albedo);
   ThrowUsage("unknown scene '" + name +
              "' (option --scene); known scenes: sphere, plane, tilted-plane, head, pot");
 }

@@ -40,6 +40,28 @@ TEST(Scene, NamesAndUnknownName) {
   }
 }
 
+TEST(Scene, TheBackdropTakesTheAlbedoAsked) {
+  // Straight ahead of the camera's top-left corner every scene with a backdrop shows the wall.
+  const cv::Vec3d corner(-0.6, -0.45, 1.0);
+  for (const std::string name : {"sphere", "head", "pot"}) {
+    for (const double albedo : {kBackdropAlbedo, 0.3, 1.0}) {
+      const auto hit = MakeScene(name, albedo)->Intersect({0, 0, 0}, corner);
+      ASSERT_TRUE(hit) << name;
+      EXPECT_FALSE(hit->is_object) << name;
+      EXPECT_NEAR(hit->point_in_scene_mm[2], kBackdropDepthMm, 1e-9) << name;
+      EXPECT_EQ(hit->albedo_rgb, cv::Vec3d::all(albedo)) << name;
+    }
+  }
+  for (const double bad : {-0.01, 1.01, std::nan("")}) {
+    try {
+      MakeScene("sphere", bad);
+      FAIL() << "backdrop albedo " << bad << " accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kUsage);
+    }
+  }
+}
+
 TEST(Scene, PlaneDepthIsExact) {
   const auto scene = MakeScene("plane");
   double worst = 0.0;

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "lasersnap/io/rig_file.h"
 #include "lasersnap/sim/raster_render.h"
@@ -42,7 +43,7 @@ TEST(SimulateCli, ListAndHelp) {
   const auto help = RunLasersnap("simulate --help");
   EXPECT_EQ(help.exit_code, 0);
   for (const char* opt : {"--scene", "--rig", "--output-dir", "--imaging", "--seed", "--jpeg-quality",
-                          "--distortion", "--format", "--no-ground-truth", "--list-scenes"}) {
+                          "--distortion", "--format", "--no-ground-truth", "--list-scenes", "--backdrop-albedo"}) {
     EXPECT_NE(help.out.find(opt), std::string::npos) << opt;
   }
 }
@@ -96,6 +97,41 @@ TEST(SimulateCli, JpegWithoutGroundTruthAndDistortion) {
   ASSERT_GE(written.camera.distortion.size(), 2u);
   EXPECT_DOUBLE_EQ(written.camera.distortion[0], -0.2);
   EXPECT_DOUBLE_EQ(written.camera.distortion[1], 0.1);
+}
+
+TEST(SimulateCli, ALitBackdropShowsTheLinesAroundTheObject) {
+  // The sphere in front of a room's grey wall instead of black velvet: the raster's lines on
+  // the wall, off the object, are in the photo and in the ground truth's line ids.
+  ScratchDir dir("simulate_cli_wall");
+  const fs::path rig = WriteSmallRig(dir);
+  size_t lit_off_object[2] = {0, 0};
+  int k = 0;
+  for (const char* albedo : {"0.015", "0.3"}) {
+    const fs::path out = dir / (std::string("wall_") + albedo);
+    const auto r = RunLasersnap(Join({"simulate --scene sphere --imaging clean --rig ", Quote(rig), " --output-dir ",
+                                      Quote(out), " --backdrop-albedo ", albedo}));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const cv::Mat laser = cv::imread((out / "laser.png").string(), cv::IMREAD_COLOR);
+    const cv::Mat mask = cv::imread((out / "object_mask.png").string(), cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(laser.empty());
+    cv::Mat near_object;  // pixels within 3 px of the object (edge pixels partly on it)
+    cv::dilate(mask, near_object, cv::Mat::ones(7, 7, CV_8U));
+    for (int v = 0; v < laser.rows; ++v) {
+      for (int u = 0; u < laser.cols; ++u) {
+        lit_off_object[k] += !near_object.at<uchar>(v, u) && laser.at<cv::Vec3b>(v, u)[2] > 20;
+      }
+    }
+    ++k;
+  }
+  EXPECT_EQ(lit_off_object[0], 0u);     // black velvet: no line off the object
+  EXPECT_GT(lit_off_object[1], 200u);  // the wall's lines
+  for (const char* bad : {"-0.1", "1.5", "grey"}) {
+    const auto r = RunLasersnap(Join({"simulate --scene sphere --rig ", Quote(rig), " --output-dir ",
+                                      Quote(dir / "bad"), " --backdrop-albedo ", bad}));
+    EXPECT_EQ(r.exit_code, 2) << bad;
+    EXPECT_NE(r.err.find("--backdrop-albedo"), std::string::npos) << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir / "bad"));
 }
 
 TEST(SimulateCli, ErrorsAreOneLineAndLeaveNothing) {

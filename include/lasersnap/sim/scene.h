@@ -28,6 +28,9 @@ struct Hit {
 };
 
 // A scene in the camera frame (mm). Background (a far wall) may be part of the scene.
+inline constexpr double kBackdropDepthMm = 900.0;  // fronto-parallel wall Z = 900 mm
+inline constexpr double kBackdropAlbedo = 0.015;   // black velvet
+
 class Scene {
  public:
   virtual ~Scene() = default;
@@ -41,15 +44,15 @@ class Scene {
 };
 
 // Names: "sphere", "plane", "tilted-plane" (with dark patches), "head" (nose, dark brows),
-// "pot" (surface of revolution). Throws Error(kUsage) for unknown names.
-std::unique_ptr<Scene> MakeScene(const std::string& name);
+// "pot" (surface of revolution). Throws Error(kUsage) for unknown names. backdrop_albedo (0-1)
+// is the wall behind the sphere, head and pot: the default is black velvet; a lit room's wall
+// (0.3, say) shows the raster's lines around the object, up to the photo's edges.
+std::unique_ptr<Scene> MakeScene(const std::string& name, double backdrop_albedo = kBackdropAlbedo);
 std::vector<std::string> SceneNames();
 // One line describing the named scene (for `lasersnap simulate --list-scenes`).
 std::string SceneDescription(const std::string& name);
 
 // ---- Geometry of the named scenes (tests compute their analytic ground truth from these) ----
-inline constexpr double kBackdropDepthMm = 900.0;  // fronto-parallel wall Z = 900 mm
-inline constexpr double kBackdropAlbedo = 0.015;   // black velvet
 // "sphere": centre (0, -25, 450), radius 85, albedo 0.85 grey. Placed so that the top-most
 // laser line falls on it (the paper's labelling needs the top line visible, section 4.2).
 inline const cv::Vec3d kSphereCentreMm(0.0, -25.0, 450.0);
@@ -71,7 +74,7 @@ double PotRadiusMm(double y_mm);
 // Building blocks, exposed for tests and for scenes assembled by other tools.
 // A sphere (optionally in front of the backdrop).
 std::unique_ptr<Scene> MakeSphereScene(const cv::Vec3d& centre_mm, double radius_mm,
-                                       bool with_backdrop = true);
+                                       bool with_backdrop = true, double backdrop_albedo = kBackdropAlbedo);
 // The plane n.X + c = 0 through point_mm (n is normalized here); dark_squares adds the
 // albedo pattern of "tilted-plane".
 std::unique_ptr<Scene> MakePlaneScene(const cv::Vec3d& normal, const cv::Vec3d& point_mm,
