@@ -39,6 +39,7 @@
 #include <array>
 #include <cmath>
 #include <future>
+#include <limits>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -637,9 +638,11 @@ void DropUnreachedSegments(const std::vector<std::vector<Neighbour>>& graph, con
 
 // Step 5's choice of the top-most line: the lowest label with real extent (a few short specks
 // of noise above the raster must not shift every id by one), one of whose segments spans half
-// the minimum extent at least. INT32_MAX when none qualifies.
+// the minimum extent at least, and, where seen_clear is given, seen clear of anything above it
+// (seen_clear: label -> the peaks with that room of its segments seen clear, see
+// TopMostVisibleLine) in half the minimum extent of columns. INT32_MAX when none qualifies.
 int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& label, const std::vector<char>& labelled,
-                int min_extent) {
+                int min_extent, const std::map<int, int>* seen_clear = nullptr) {
   std::map<int, int> extent;   // label -> number of peaks
   std::map<int, int> longest;  // label -> peaks of its longest segment
   for (size_t s = 0; s < segments.size(); ++s) {
@@ -649,14 +652,66 @@ int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& la
     longest[label[s]] = std::max(longest[label[s]], n);
   }
   if (extent.empty()) return INT32_MAX;
+  // Real extent: a quarter of the median line's. With seen_clear, of the median line's longest
+  // segment: a wall behind the object shows lines across the whole photo, and the object's own
+  // top lines (a pot's neck, 116-152 peaks at 640 px) fell short of a quarter of the wall's
+  // 640-peak ones.
   std::vector<int> extents;
-  for (const auto& [l, n] : extent) extents.push_back(n);
+  for (const auto& [l, n] : extent) extents.push_back(seen_clear ? longest[l] : n);
   std::nth_element(extents.begin(), extents.begin() + extents.size() / 2, extents.end());
   const int needed = std::max(min_extent, extents[extents.size() / 2] / 4);
   for (const auto& [l, n] : extent) {
-    if (n >= needed && 2 * longest[l] >= min_extent) return l;
+    if (n < needed || 2 * longest[l] < min_extent) continue;
+    if (seen_clear) {
+      const auto it = seen_clear->find(l);
+      if (it == seen_clear->end() || 2 * it->second < min_extent) continue;
+    }
+    return l;
   }
   return INT32_MAX;
+}
+
+// 5. The top-most line (beyond the paper's rule, which takes the top-most visible line): the
+// lowest label seen with room above it, where the photo shows the rows up to two line spacings
+// above the peak and no line in them. A line along the photo's top edge may have lines above it
+// outside the photo, and one with a line just above it is not the top. Behind an object that
+// does not fill the view, a lit wall shows lines up to the photo's top edge (lines 0-11 fall
+// above the photo at 900 mm): its top line was taken for line 0, and every id of the object
+// came out twelve off. Ball, head and pot before a grey wall (albedo 0.3 at 900 mm instead of
+// the scenes' black velvet), > 4 mm, noise seeds 1-6 at 640 px: realistic ball 100 -> 0.23 %,
+// pot 67 -> 0.07 %, head 17 -> 0.15 % (a seed at 100 %); clean ball 100 -> 0.15 %; seeds 1-2 at
+// 1280 px: 100 -> 0.04-0.14 % for all but the realistic head (1.9 %) and the clean pot, which
+// stays wrong (the order check drops its top lines against the wall's). No photo of the scenes
+// before black velvet changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
+// Falls back to TopMostLine's rule where no line qualifies (line 0 near the top edge).
+int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<std::vector<Entry>>& columns,
+                       const std::vector<int>& label, const std::vector<char>& labelled, int min_extent,
+                       double spacing_px, int min_line_peaks) {
+  const float room = static_cast<float>(2.0 * spacing_px);
+  std::vector<int> clear_peaks(segments.size(), 0);
+  for (const std::vector<Entry>& col : columns) {
+    // The nearest peak above of a labelled segment, or of a dropped one longer than a fragment
+    // (a dropped line is still a line; a speck of noise is not).
+    float above = -std::numeric_limits<float>::infinity();
+    for (const Entry& e : col) {
+      if (!labelled[e.segment]) {
+        if (static_cast<int>(segments[e.segment].peaks.size()) > min_line_peaks) above = e.v;
+        continue;
+      }
+      if (e.v >= room && e.v - above > room) ++clear_peaks[e.segment];
+      above = e.v;
+    }
+  }
+  // A segment is seen clear where half its peaks are: the lines of a wall behind an object end
+  // raggedly at its contour, with a few columns clear above each end.
+  std::map<int, int> seen_clear;
+  for (size_t s = 0; s < segments.size(); ++s) {
+    if (labelled[s] && 2 * clear_peaks[s] >= static_cast<int>(segments[s].peaks.size())) {
+      seen_clear[label[s]] += clear_peaks[s];
+    }
+  }
+  const int top = TopMostLine(segments, label, labelled, min_extent, &seen_clear);
+  return top != INT32_MAX ? top : TopMostLine(segments, label, labelled, min_extent);
 }
 
 // 2c. Ambiguous blocks (beyond the paper). A patch of surface whose lines overlap each other
@@ -1670,7 +1725,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // specks about one spacing above line 0 (on the pot under harsh imaging, seed 5: three of
   // 9-11 px in the unlit gap above line 0, which the spacing votes and the depth check both put
   // one line higher) can add up to the extent, but each is short.
-  const int top = TopMostLine(segments, label, labelled, options.min_top_line_extent_px);
+  const int top = TopMostVisibleLine(segments, columns, label, labelled, options.min_top_line_extent_px,
+                                     NominalSpacingPx(rig), kTrustedLengthAt640 * WidthScale(rig));
   if (top == INT32_MAX) {
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");

@@ -1080,6 +1080,38 @@ TEST(Reconstruction, CleanHeadAt1600MeetsTheCleanTargets) {
   EXPECT_GE(m.coverage, 0.93);  // measured 93.5 % (91.3 % with the lines dropped)
 }
 
+TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
+  // A room's grey wall 900 mm behind the ball and the pot (the scenes' backdrop at albedo 0.3
+  // instead of black velvet): the raster lights it around the object up to the photo's edges.
+  // The wall's top visible line (id 12: lines 0-11 fall above the photo at 900 mm) used to be
+  // taken for line 0, and every id of the object came out twelve off (100 % of the vertices
+  // > 4 mm). Line 0 is now the top-most line seen with room above it (labelling step 5).
+  for (const std::string name : {"sphere", "pot"}) {
+    const auto scene = sim::MakeScene(name, 0.3);
+    const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    // The wall's lines are found, up to the photo's top rows.
+    int on_wall = 0, on_wall_top_rows = 0;
+    for (const auto& column : r.peaks.columns) {
+      for (const LinePeak& p : column) {
+        const int v = std::clamp(static_cast<int>(std::lround(p.v)), 0, shot.object_mask.rows - 1);
+        if (shot.object_mask.at<uchar>(v, p.u)) continue;
+        ++on_wall;
+        on_wall_top_rows += v < 16;
+      }
+    }
+    EXPECT_GT(on_wall, 5000) << name;
+    EXPECT_GT(on_wall_top_rows, 200) << name;
+    const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+    const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+    std::printf("%s before a grey wall, realistic: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
+                100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
+    EXPECT_LE(stats.fraction_over_threshold, 0.005) << name;  // measured 0.22 % (ball), 0.08 % (pot)
+    EXPECT_GE(ids, 0.995) << name;
+    EXPECT_GE(coverage, 0.9) << name;
+  }
+}
+
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {
   // The texture tests that cut the nose's lines at their junctions with the face's (rim
   // valleys) and the laser-shadow width were tuned at 640 px; unscaled, at 1280 px the nose
