@@ -680,9 +680,9 @@ int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& la
 // came out twelve off. Ball, head and pot before a grey wall (albedo 0.3 at 900 mm instead of
 // the scenes' black velvet), > 4 mm, noise seeds 1-6 at 640 px: realistic ball 100 -> 0.23 %,
 // pot 67 -> 0.07 %, head 17 -> 0.15 % (a seed at 100 %); clean ball 100 -> 0.15 %; seeds 1-2 at
-// 1280 px: 100 -> 0.04-0.14 % for all but the realistic head (1.9 %) and the clean pot, which
-// stays wrong (the order check drops its top lines against the wall's). No photo of the scenes
-// before black velvet changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
+// 1280 px: 100 -> 0.04-0.14 % for all but the realistic head (1.9 %) and the clean pot (see
+// kMinOcclusionInversion). No photo of the scenes before black velvet changes (640 px seeds
+// 1-10, 1280 px seeds 1-3, every scene and preset).
 // Falls back to TopMostLine's rule where no line qualifies (line 0 near the top edge).
 int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<std::vector<Entry>>& columns,
                        const std::vector<int>& label, const std::vector<char>& labelled, int min_extent,
@@ -1423,6 +1423,15 @@ void RefineByMajority(const std::vector<std::vector<Neighbour>>& graph, const st
 // too (down to 24 peaks per 640 px) kept wrong fragments: the harsh head at 640 px, seed 2,
 // 0.17 -> 0.85 %; the realistic head at 1600 px, one seed of six 0.08 -> 0.20 %.
 constexpr double kMaxToleratedCrossingShare = 0.1;
+// Where an object stands before a lit wall, the wall's lines above its top edge carry higher ids
+// than the object's below them (lines 12-27 on the wall at 900 mm above the pot's lines 0-11 at
+// 470 mm, in the columns where the wall's lines run on to the pot's contour): an occlusion, not
+// two lines of one surface crossing. A wrong id inverts the order with its neighbours by one or
+// two; an inversion by this many ids or more is taken for an occlusion and not counted. Before
+// a grey wall the clean pot's top lines were dropped for such crossings and its body taken for
+// line 0 (> 4 mm 100 -> 0 % at 640 px, 100 -> 0.016 % at 1280 px); no black-velvet photo changes
+// (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
+constexpr int kMinOcclusionInversion = 3;
 void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std::vector<Segment>& segments,
                       const std::vector<int>& label, int min_solid_peaks, std::vector<char>& labelled) {
   const int width = static_cast<int>(columns.size()), num_segments = static_cast<int>(segments.size());
@@ -1441,7 +1450,7 @@ void EnforceLineOrder(const std::vector<std::vector<Entry>>& columns, const std:
       for (const Entry& e : columns[u]) {
         if (!labelled[e.segment]) continue;
         const int l = label[e.segment];
-        if (prev >= 0 && l <= prev_label) {
+        if (prev >= 0 && l <= prev_label && prev_label - l < kMinOcclusionInversion) {
           ++violations[e.segment];
           ++violations[prev];
           crosses = true;

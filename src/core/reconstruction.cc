@@ -68,11 +68,17 @@ class StageTimer {
   ReconstructionResult& result_;
 };
 
+// The depth judged is the top-most lines' (the three lowest ids found), where line 0 must lie
+// on the object: the whole surface's median can lie beyond the working volume with every id
+// right, when a lit wall behind the object shows more of the raster than the object does.
 void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, const LabelOptions& options) {
   if (result.samples.empty()) return;
+  int top_id = INT32_MAX;
+  for (const Sample3D& s : result.samples) top_id = std::min(top_id, s.line_id);
   std::vector<float> z;
-  z.reserve(result.samples.size());
-  for (const Sample3D& s : result.samples) z.push_back(s.point_in_cam_mm[2]);
+  for (const Sample3D& s : result.samples) {
+    if (s.line_id <= top_id + 2) z.push_back(s.point_in_cam_mm[2]);
+  }
   std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
   const double median = z[z.size() / 2];
   const auto [lo, hi] = WorkingDepthRangeMm(rig, options);
@@ -80,7 +86,7 @@ void CheckWorkingVolume(const ReconstructionResult& result, const Rig& rig, cons
     char msg[400];
     std::snprintf(msg, sizeof msg,
                   "top-most laser line not found: taking the top-most visible line as line 1 puts "
-                  "the surface at %.0f mm, outside the rig's working volume %.0f-%.0f mm; make sure "
+                  "the top lines at %.0f mm, outside the rig's working volume %.0f-%.0f mm; make sure "
                   "the top line falls on the object",
                   median, lo, hi);
     ThrowNothingToReconstruct(msg);

@@ -1085,10 +1085,13 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
   // instead of black velvet): the raster lights it around the object up to the photo's edges.
   // The wall's top visible line (id 12: lines 0-11 fall above the photo at 900 mm) used to be
   // taken for line 0, and every id of the object came out twelve off (100 % of the vertices
-  // > 4 mm). Line 0 is now the top-most line seen with room above it (labelling step 5).
-  for (const std::string name : {"sphere", "pot"}) {
+  // > 4 mm). Line 0 is now the top-most line seen with room above it (labelling step 5). On the
+  // clean pot the wall's lines above its top edge, with higher ids, had the order check (step 4)
+  // drop the pot's top lines; an inversion of three ids or more is now an occlusion.
+  for (const auto& [name, preset] : {std::pair<std::string, std::string>{"sphere", "realistic"},
+                                     {"pot", "realistic"}, {"pot", "clean"}}) {
     const auto scene = sim::MakeScene(name, 0.3);
-    const sim::RasterShot shot = RenderShot(*scene, "realistic", 1);
+    const sim::RasterShot shot = RenderShot(*scene, preset, 1);
     const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
     // The wall's lines are found, up to the photo's top rows.
     int on_wall = 0, on_wall_top_rows = 0;
@@ -1100,15 +1103,16 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
         on_wall_top_rows += v < 16;
       }
     }
-    EXPECT_GT(on_wall, 5000) << name;
-    EXPECT_GT(on_wall_top_rows, 200) << name;
+    EXPECT_GT(on_wall, 5000) << name << " " << preset;
+    EXPECT_GT(on_wall_top_rows, 200) << name << " " << preset;
     const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
     const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
-    std::printf("%s before a grey wall, realistic: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
-                100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
-    EXPECT_LE(stats.fraction_over_threshold, 0.005) << name;  // measured 0.22 % (ball), 0.08 % (pot)
-    EXPECT_GE(ids, 0.995) << name;
-    EXPECT_GE(coverage, 0.9) << name;
+    std::printf("%s before a grey wall, %s: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
+                preset.c_str(), 100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
+    // Measured: 0.22 % (ball), 0.08 % (pot), 0 (clean pot).
+    EXPECT_LE(stats.fraction_over_threshold, 0.005) << name << " " << preset;
+    EXPECT_GE(ids, 0.995) << name << " " << preset;
+    EXPECT_GE(coverage, 0.9) << name << " " << preset;
   }
 }
 
