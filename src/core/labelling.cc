@@ -770,6 +770,41 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
   return ambiguous;
 }
 
+// 5b. Patches that reach above line 0 (beyond the paper). A patch (segments joined by votes of
+// kPatchWeight per 640 px, as in 2c) is one surface whose lines hold their relative ids; where
+// a tenth of its peaks, and half the top line's minimum extent, lie on lines above the top-most
+// line, its offset against the rest is impossible and its ids are a guess: all of it is
+// dropped (the anchor's patch stays). Before a lit wall the wall's lines hang on the object by a
+// few columns at its contour with the wrong offset (25 ids on the realistic ball), and came out
+// as a sheet at wrong depths inside the working volume: a fifth to half of the mesh's vertices
+// more than 4 mm off. Grey wall, every vertex, > 4 mm, seeds 1-6 at 640 px: realistic head
+// 5.3 -> 0.14 %, pot 26.9 -> 0.06 %, ball 28.6 -> 7.3 % (its wall's patch holds no line above
+// the top at two seeds); seeds 1-2 at 1280 px: clean head 49 -> 0.03 %, ball 33 -> 0, realistic
+// pot 54 -> 0.09 %, head 47 -> 1.7 %, harsh head 24 -> 0.5 %, pot 39 -> 10 %, ball 27 -> 6 %,
+// realistic ball 33 -> 26 %. Any share: the harsh pot (seed 10, black velvet) lost 12 points
+// of coverage to a right patch with one fragment above the top; with a tenth no black-velvet
+// photo changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
+constexpr double kMinShareAboveTheTop = 0.1;
+void DropPatchesAboveTheTop(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                            const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
+                            int top, int min_top_extent, int w, std::vector<char>& labelled) {
+  const int n = static_cast<int>(graph.size());
+  const std::vector<int> block = BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
+  });
+  std::vector<int> above(n, 0), all(n, 0);  // per patch: peaks of its labelled segments above line 0, all
+  for (int a = 0; a < n; ++a) {
+    if (!labelled[a]) continue;
+    all[block[a]] += static_cast<int>(segments[a].peaks.size());
+    if (label[a] < top) above[block[a]] += static_cast<int>(segments[a].peaks.size());
+  }
+  const int anchor = block[anchor_segment];
+  for (int a = 0; a < n; ++a) {
+    const int r = block[a];
+    if (r != anchor && 2 * above[r] >= min_top_extent && above[r] >= kMinShareAboveTheTop * all[r]) labelled[a] = 0;
+  }
+}
+
 // 7. Dark patches (beyond the paper). Dividing the laser photo by the albedo (line extraction)
 // lifts the noise on a dark patch as much as the line; under a dim laser, noise and JPEG
 // quantisation there make peaks that run smoothly for tens of columns but sit between two
@@ -1740,6 +1775,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");
   }
+  DropPatchesAboveTheTop(graph, component, label, segments, roots.front(), top, options.min_top_line_extent_px,
+                         WidthScale(rig), labelled);
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
                                options.min_moved_fragment_coverage, options.depth_edge_step_fraction,

@@ -1087,7 +1087,9 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
   // taken for line 0, and every id of the object came out twelve off (100 % of the vertices
   // > 4 mm). Line 0 is now the top-most line seen with room above it (labelling step 5). On the
   // clean pot the wall's lines above its top edge, with higher ids, had the order check (step 4)
-  // drop the pot's top lines; an inversion of three ids or more is now an occlusion.
+  // drop the pot's top lines; an inversion of three ids or more is now an occlusion. The wall's
+  // own lines, labelled in the object's frame with a wrong offset, reached above line 0: their
+  // patch is dropped.
   for (const auto& [name, preset] : {std::pair<std::string, std::string>{"sphere", "realistic"},
                                      {"pot", "realistic"}, {"pot", "clean"}}) {
     const auto scene = sim::MakeScene(name, 0.3);
@@ -1109,8 +1111,13 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
     const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
     std::printf("%s before a grey wall, %s: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
                 preset.c_str(), 100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
-    // Measured: 0.22 % (ball), 0.08 % (pot), 0 (clean pot).
+    // Measured: 0.04 % (ball), 0.05 % (pot), 0 (clean pot).
     EXPECT_LE(stats.fraction_over_threshold, 0.005) << name << " " << preset;
+    // Every vertex, the wall's too: its lines once came out in the object's frame, 25 ids off,
+    // as a sheet inside the working volume (21 % of the ball's vertices; labelling step 5b).
+    const auto every = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0, false);
+    std::printf("  every vertex: > 4 mm %.3f %%\n", 100 * every.fraction_over_threshold);
+    EXPECT_LE(every.fraction_over_threshold, 0.005) << name << " " << preset;
     EXPECT_GE(ids, 0.995) << name << " " << preset;
     EXPECT_GE(coverage, 0.9) << name << " " << preset;
   }
