@@ -1648,9 +1648,18 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // Column index: peaks of every column, top first.
   const std::vector<std::vector<Entry>> columns = ColumnIndex(segments, width);
 
-  // Reference column (the paper): the column crossing the most segments.
-  int ref = 0;
-  for (int u = 0; u < width; ++u) {
+  // Reference column (the paper): the column crossing the most segments, among the middle half
+  // of the photo's columns. A point-and-shoot photo frames its object in the middle; at the
+  // photo's edges a lit wall behind the object can cross more lines than the object does (a
+  // grey wall behind the realistic ball at 640 px, seeds 2 and 4: the reference column at
+  // u = 3 on the wall, the wall's lines the skeleton and 22 % of the mesh's vertices more than
+  // 4 mm off; the clean ball at 1280 px under a laser four times too bright, where even black
+  // velvet shows the lines, nothing of the ball labelled). Grey wall, seeds 1-6 at 640 px, every
+  // vertex: realistic ball 7.3 -> 0.04 %; no black-velvet photo changes (640 px seeds 1-10,
+  // 1280 px seeds 1-3, every scene and preset).
+  const int u_begin = width / 4, u_end = width - width / 4;
+  int ref = u_begin;
+  for (int u = u_begin; u < u_end; ++u) {
     if (columns[u].size() > columns[ref].size()) ref = u;
   }
   result.reference_column = ref;

@@ -1090,10 +1090,11 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
   // drop the pot's top lines; an inversion of three ids or more is now an occlusion. The wall's
   // own lines, labelled in the object's frame with a wrong offset, reached above line 0: their
   // patch is dropped.
-  for (const auto& [name, preset] : {std::pair<std::string, std::string>{"sphere", "realistic"},
-                                     {"pot", "realistic"}, {"pot", "clean"}}) {
+  // At seed 2 the ball's reference column fell on the wall at the photo's edge.
+  for (const auto& [name, preset, seed] : {std::tuple<std::string, std::string, unsigned>{"sphere", "realistic", 1},
+                                           {"sphere", "realistic", 2}, {"pot", "realistic", 1}, {"pot", "clean", 1}}) {
     const auto scene = sim::MakeScene(name, 0.3);
-    const sim::RasterShot shot = RenderShot(*scene, preset, 1);
+    const sim::RasterShot shot = RenderShot(*scene, preset, seed);
     const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
     // The wall's lines are found, up to the photo's top rows.
     int on_wall = 0, on_wall_top_rows = 0;
@@ -1109,9 +1110,9 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
     EXPECT_GT(on_wall_top_rows, 200) << name << " " << preset;
     const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
     const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
-    std::printf("%s before a grey wall, %s: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
-                preset.c_str(), 100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
-    // Measured: 0.04 % (ball), 0.05 % (pot), 0 (clean pot).
+    std::printf("%s before a grey wall, %s, seed %u: > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n", name.c_str(),
+                preset.c_str(), seed, 100 * stats.fraction_over_threshold, 100 * ids, 100 * coverage);
+    // Measured: 0.04 and 0.06 % (ball), 0.05 % (pot), 0 (clean pot).
     EXPECT_LE(stats.fraction_over_threshold, 0.005) << name << " " << preset;
     // Every vertex, the wall's too: its lines once came out in the object's frame, 25 ids off,
     // as a sheet inside the working volume (21 % of the ball's vertices; labelling step 5b).
