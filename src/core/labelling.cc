@@ -729,6 +729,14 @@ int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<s
 // guessed; none that hold the top-most lines are.
 constexpr float kPatchWeight = 10.0f;
 constexpr int kMinPatchPeaksAt640 = 60;
+// Each segment's patch (a root index): the segments joined by votes of kPatchWeight per 640 px
+// (w: WidthScale), shadows left out; 2c and 5b.
+std::vector<int> PatchRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                            const std::vector<int>& label, int w) {
+  return BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
+  });
+}
 std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                                   const std::vector<int>& label, const std::vector<Segment>& segments,
                                   const std::vector<char>& labelled, int anchor_segment, double min_agreement,
@@ -736,9 +744,7 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
   const int n = static_cast<int>(graph.size());
   std::vector<char> ambiguous(n, 0);
   if (min_agreement <= 0) return ambiguous;
-  const std::vector<int> block = BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
-  });
+  const std::vector<int> block = PatchRoots(graph, component, label, w);
   std::vector<double> border(n, 0.0), agreeing(n, 0.0);
   std::vector<int> peaks(n, 0);
   for (int a = 0; a < n; ++a) {
@@ -789,9 +795,7 @@ void DropPatchesAboveTheTop(const std::vector<std::vector<Neighbour>>& graph, co
                             const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
                             int top, int min_top_extent, int w, std::vector<char>& labelled) {
   const int n = static_cast<int>(graph.size());
-  const std::vector<int> block = BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
-  });
+  const std::vector<int> block = PatchRoots(graph, component, label, w);
   std::vector<int> above(n, 0), all(n, 0);  // per patch: peaks of its labelled segments above line 0, all
   for (int a = 0; a < n; ++a) {
     if (!labelled[a]) continue;

@@ -27,10 +27,10 @@ struct Hit {
   bool is_object = true;       // false on the backdrop (same as Scene::IsObject of the point)
 };
 
-// A scene in the camera frame (mm). Background (a far wall) may be part of the scene.
 inline constexpr double kBackdropDepthMm = 900.0;  // fronto-parallel wall Z = 900 mm
-inline constexpr double kBackdropAlbedo = 0.015;   // black velvet
+inline constexpr double kBackdropAlbedo = 0.015;   // black velvet (MakeScene's default)
 
+// A scene in the camera frame (mm). Background (a far wall) may be part of the scene.
 class Scene {
  public:
   virtual ~Scene() = default;
