@@ -129,6 +129,12 @@ int RunReconstruct(int argc, char** argv) {
                 "higher-resolution photo keeps more\n",
                 100.0 * result.labelling.lost_line_share, result.labelling.consensus_dropped_segments.size());
   }
+  if (result.peaks.Overexposed()) {
+    std::printf("the laser is overexposed (%.0f %% of the line peaks are clipped at the sensor's top level); "
+                "clipped lines lose their centres and, where they meet, their ids: a shorter exposure, a "
+                "smaller aperture or a dimmer laser keeps them\n",
+                100.0 * result.peaks.ClippedShare());
+  }
   std::printf("wrote %s\n", output.c_str());
   return 0;
 }

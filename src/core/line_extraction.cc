@@ -40,6 +40,13 @@ size_t LinePeaks::Count() const {
   return n;
 }
 
+double LinePeaks::ClippedShare() const {
+  const size_t n = Count();
+  return n ? static_cast<double>(num_clipped) / static_cast<double>(n) : 0.0;
+}
+
+bool LinePeaks::Overexposed() const { return ClippedShare() > kOverexposedShare; }
+
 namespace {
 
 // Bands of rows for the passes that run on all cores: at least 64 rows each, at most eight.
@@ -688,10 +695,12 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   // Rows are processed in parallel bands; each band collects (row-major) peaks, merged after.
   const int num_bands = std::max(1, std::min(16, s.rows / 32));
   std::vector<std::vector<LinePeak>> band_peaks(num_bands);
+  std::vector<size_t> band_clipped(num_bands, 0);
   cv::parallel_for_(cv::Range(0, num_bands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       const int r0 = band * s.rows / num_bands, r1 = (band + 1) * s.rows / num_bands;
       std::vector<LinePeak>& out = band_peaks[band];
+      size_t& clipped = band_clipped[band];
       ForEachProminentVerticalMaximum(s, background, threshold, r0, r1, [&](int v, int u, const float* up,
                                                                             const float* mid, const float* down,
                                                                             float bg) {
@@ -733,6 +742,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         LinePeak found{u, profile.v, peak, profile.width};
         found.symmetry = profile.symmetry;
         if (normalize) found.albedo = TextureUnder(texture_bgr, u, found.v, ch);
+        clipped += laser_bgr.at<cv::Vec3b>(v, u)[ch] >= kClippedLevel;
         out.push_back(found);
       });
     }
@@ -746,6 +756,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
   for (const auto& band : band_peaks) {
     for (const LinePeak& p : band) result.columns[p.u].push_back(p);
   }
+  for (const size_t c : band_clipped) result.num_clipped += c;
   // Bands are in row order, so each column is already sorted by v.
   if (faint) {
     result.unsmoothed = s_unsmoothed;

@@ -497,6 +497,9 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out << "  \"working_height\": " << r.peaks.image_size.height << ",\n";
   out << "  \"threshold\": " << r.peaks.threshold_used << ",\n";
   out << "  \"peaks\": " << r.peaks.Count() << ",\n";
+  // The share of peaks clipped in the photo (LinePeaks::num_clipped), and whether it is too many.
+  out << "  \"clipped_peak_share\": " << r.peaks.ClippedShare() << ",\n";
+  out << "  \"overexposed\": " << (r.peaks.Overexposed() ? "true" : "false") << ",\n";
   out << "  \"segments\": " << r.segments.size() << ",\n";
   out << "  \"segments_labelled\": " << r.labelling.num_labelled_segments << ",\n";
   out << "  \"segments_dropped\": " << r.labelling.num_dropped_segments << ",\n";

@@ -878,6 +878,12 @@ void MainWindow::UpdateSummary() {
                 .arg(100.0 * r.labelling.lost_line_share, 0, 'f', 0)
                 .arg(r.labelling.consensus_dropped_segments.size());
   }
+  if (r.peaks.Overexposed()) {
+    html += tr("<p><b>The laser is overexposed</b> (%1 % of the line peaks are clipped): clipped lines "
+               "lose their centres and, where they meet, their ids. A shorter exposure, a smaller "
+               "aperture or a dimmer laser keeps them.</p>")
+                .arg(100.0 * r.peaks.ClippedShare(), 0, 'f', 0);
+  }
   html += tr("<p><b>Timings</b> (%1 ms)</p><table cellspacing=1>%2</table>").arg(total_ms, 0, 'f', 0).arg(timings);
   parameters_->SetResultSummary(html);
 }

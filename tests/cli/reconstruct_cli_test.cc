@@ -83,6 +83,38 @@ TEST_F(ReconstructCli, SaysWhenAPhotoLosesLinesAndWhatItDropped) {
   EXPECT_EQ(plain.out.find("loses lines"), std::string::npos) << plain.out;
 }
 
+TEST_F(ReconstructCli, SaysWhenTheLaserIsOverexposed) {
+  // A laser four times too bright: a fifth to a half of the realistic photo's line peaks are
+  // clipped. The mesh is still written; the user is told, and the report says how many.
+  sim::ImagingOptions imaging = sim::RealisticImaging();
+  imaging.supersample = 2;
+  imaging.laser_peak = 900;
+  const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("sphere"), MakePrototypeRig(), imaging);
+  const fs::path bright = dir_->path() / "bright";
+  fs::create_directories(bright);
+  sim::WriteRasterShot(shot, bright, ".png", false);
+  const std::string in = "--laser " + test::ShellQuote(bright / "laser.png") + " --texture " +
+                         test::ShellQuote(bright / "texture.png") + " --rig " + test::ShellQuote(bright / "rig.yml");
+  const auto r = RunLasersnap("reconstruct " + in + " --output " + test::ShellQuote(bright / "mesh.ply") +
+                              " --json-report " + test::ShellQuote(bright / "report.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(bright / "mesh.ply"));
+  EXPECT_NE(r.out.find("the laser is overexposed"), std::string::npos) << r.out;
+  const std::string json = test::ReadWholeFile(bright / "report.json");
+  EXPECT_NE(json.find("\"overexposed\": true"), std::string::npos) << json;
+  const size_t at = json.find("\"clipped_peak_share\": ");
+  ASSERT_NE(at, std::string::npos) << json;
+  EXPECT_GT(std::stod(json.substr(at + 22)), 0.2) << json;
+  // The realistic photo clips nothing and says nothing of the kind.
+  const auto plain = RunLasersnap("reconstruct " + Inputs() + " --output " + P("plain_exposure.ply") +
+                                  " --json-report " + P("plain_exposure.json"));
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_EQ(plain.out.find("overexposed"), std::string::npos) << plain.out;
+  const std::string plain_json = test::ReadWholeFile(dir_->path() / "plain_exposure.json");
+  EXPECT_NE(plain_json.find("\"clipped_peak_share\": 0.000,"), std::string::npos) << plain_json;
+  EXPECT_NE(plain_json.find("\"overexposed\": false"), std::string::npos) << plain_json;
+}
+
 TEST_F(ReconstructCli, NoFillHolesGivesFewerVertices) {
   ASSERT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("filled.ply")).exit_code, 0);
   ASSERT_EQ(RunLasersnap("reconstruct " + Inputs() + " --no-fill-holes --output " + P("open.ply")).exit_code, 0);

@@ -338,6 +338,27 @@ TEST(LineExtraction, SpeckledBroadBlobIsRejected) {
   EXPECT_LT(blob_peaks, 0.02 * 200);
 }
 
+TEST(LineExtraction, ClippedPeaksAreCountedAndTooManyMeanOverexposed) {
+  // The same lines at a level the sensor holds, and at three times that, where their tops
+  // saturate at 255 over two or three rows.
+  const std::vector<double> rows = {40.3, 80.6, 120.2, 160.9};
+  const LinePeaks right = ExtractLinePeaks(DrawLines(rows, 0.01, 200, 10, 2.0), LineExtractionOptions{});
+  ASSERT_GT(right.Count(), 1200u);
+  EXPECT_EQ(right.num_clipped, 0u);
+  EXPECT_FALSE(right.Overexposed());
+  const LinePeaks bright = ExtractLinePeaks(DrawLines(rows, 0.01, 600, 10, 2.0), LineExtractionOptions{});
+  ASSERT_GT(bright.Count(), 1200u);
+  EXPECT_GT(bright.ClippedShare(), 0.95);
+  EXPECT_TRUE(bright.Overexposed());
+  // One line of four saturated: a quarter of the peaks, past the warning's share.
+  cv::Mat one = DrawLines({40.3, 80.6, 120.2}, 0.01, 200, 10, 2.0);
+  cv::max(one, DrawLines({160.9}, 0.01, 600, 10, 2.0), one);
+  const LinePeaks some = ExtractLinePeaks(one, LineExtractionOptions{});
+  EXPECT_NEAR(some.ClippedShare(), 0.25, 0.02);
+  EXPECT_TRUE(some.Overexposed());
+  EXPECT_EQ(LinePeaks{}.ClippedShare(), 0.0);  // no peaks: nothing clipped, no division by 0
+}
+
 TEST(LineExtraction, GreenLaserChannel) {
   const cv::Mat img = DrawLines({70.4}, 0.0, 150, 5, 0.0, /*channel=*/1);
   LineExtractionOptions opt;

@@ -98,8 +98,23 @@ struct LinePeaks {
   float faint_prominence = 0.f;
   cv::Mat texture_bgr;
   int laser_channel = 2;
+  // Peaks whose pixel in the photo's laser channel is at kClippedLevel or more: the sensor
+  // saturated there, the line's top is flat and its centre is a guess between the plateau's
+  // edges. Overexposed() when they are more than kOverexposedShare of all peaks.
+  size_t num_clipped = 0;
   size_t Count() const;
+  double ClippedShare() const;  // num_clipped / Count(), 0 without peaks
+  bool Overexposed() const;
 };
+// JPEG ringing keeps a saturated pixel a few levels below 255.
+constexpr int kClippedLevel = 250;
+// Measured at 640 px, seed 1: the simulator's presets clip none of their peaks. A laser 1.7x too
+// bright (peak level 400) clips 17-54 % of a clean photo's, all ids right, and 0.1-1.6 % of a
+// realistic one's; at 2.2x (500) clean photos clip 50-81 % and the head's lips come out one id
+// off (2.8 % of its vertices > 4 mm), realistic ones 1-8 %, harmlessly; at 3.9x (900) realistic
+// photos clip 20-46 % and the head is 3.6 % off. The share is a warning, not a verdict: it sits
+// above what realistic imaging clips at twice the right brightness.
+constexpr double kOverexposedShare = 0.2;
 
 // Extracts the laser-line peaks of a (rotated, rig-sized) laser photo, CV_8UC3 BGR. The texture
 // photo (same size, or empty) is used for albedo normalisation when the options ask for it.
