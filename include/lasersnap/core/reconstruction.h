@@ -112,7 +112,7 @@ constexpr int kClippedLevel = 250;
 // bright (peak level 400) clips 17-54 % of a clean photo's, all ids right, and 0.1-1.6 % of a
 // realistic one's; at 2.2x (500) clean photos clip 50-81 % and the head's lips come out one id
 // off (2.8 % of its vertices > 4 mm), realistic ones 1-8 %, harmlessly; at 3.9x (900) realistic
-// photos clip 20-46 % and the head is 3.6 % off. The share is a warning, not a verdict: it sits
+// photos clip 20-46 % and the head is 3.7 % off. The share is a warning, not a verdict: it sits
 // above what realistic imaging clips at twice the right brightness.
 constexpr double kOverexposedShare = 0.2;
 
