@@ -17,7 +17,7 @@ void SegmentOptions::Check() const {
       !(max_ramp_albedo_ratio == 0 || max_ramp_albedo_ratio > 1) || !(min_valley_ratio >= 0 && min_valley_ratio < 1) ||
       !(max_bridged_albedo_ratio == 0 || max_bridged_albedo_ratio > 1) ||
       !(min_junction_albedo_ratio == 0 || min_junction_albedo_ratio > 1) || !(min_kink_bend >= 0) ||
-      !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || !(min_row_step_px >= 0) ||
+      !(max_kink_valley_ratio >= 0 && max_kink_valley_ratio < 1) || !(min_corner_bend >= 0) || !(min_row_step_px >= 0) ||
       texture_window_px < 1 || texture_window_px > 32) {
     ThrowUsage("segment options must be positive");
   }
@@ -469,10 +469,23 @@ class PeakLineFits {
 // other scene at 640 px moved by more than 0.01 points, none at 1280 px (seeds 1-6) or 1600
 // px (seeds 1-3). The valley is averaged over 2w + 1 peaks: one peak's texture noise on the dim
 // chin at 1280 px dips as deep, and such cuts undid the harsh lips' patch test (seed 3).
+// Beyond those: a corner of the course is cut whatever the texture (SegmentOptions::
+// min_corner_bend). Before a lit wall, the object's line runs on at its limb into the wall's line
+// at the same row, ids apart (clean ball at 640 px, the wall at 900 mm: its line 28 into the
+// wall's 52 at both limbs, slopes 0.89 -> 0.00 px per column within two columns). The limb is
+// dark, the wall too, so the texture does not step; joined, the long segments' votes tied the
+// wall's lines to the ball's, 24 ids off, and 33 % of the mesh's vertices lay more than 4 mm
+// off. A sphere's own lines near its limb turn as fast (slopes 1.3 -> 0.8), but gradually: a
+// window away the turn is as large, at a corner it is gone.
 // Before the smoothing (like the other cuts), on the raw sub-pixel centres.
 std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend,
-                                  double max_valley_ratio, int w) {
+                                  double max_valley_ratio, float min_corner_bend, int w) {
   const int k = 5 * w;
+  // min_ratio or min_bend 0: no texture-step kinks; min_corner_bend 0: no corners.
+  const bool texture_kinks = min_ratio > 0 && min_bend > 0, corners = min_corner_bend > 0;
+  if (!texture_kinks && !corners) return segments;
+  const float min_any_bend = static_cast<float>(
+      texture_kinks && corners ? std::min<double>(min_bend, min_corner_bend) : texture_kinks ? min_bend : min_corner_bend);
   std::vector<std::vector<int>> all_cuts(segments.size());
   ForEachSegment(segments.size(), [&](int si) {
     const auto& p = segments[si].peaks;
@@ -483,7 +496,7 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
     std::vector<int>& cuts = all_cuts[si];
     auto bend = [&](int i) { return std::abs(slope(i - k, i) - slope(i, i + k)); };
     for (int i = k; i + k <= n; ++i) {
-      if (bend(i) < min_bend) continue;
+      if (bend(i) < min_any_bend) continue;
       // The sharpest bend of this run.
       int best = i;
       float best_bend = bend(i);
@@ -515,7 +528,23 @@ std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, d
         return side >= kMinValleySideOfBright * bright && valley <= max_valley_ratio * side;
       };
       // (No texture photo, no levels: no cut.)
-      if (lo > 0.f && lo >= kMinValleySideOfBright * bright && (hi >= min_ratio * lo || crease() || crease_along())) {
+      // Or a corner of the course, whatever the texture: the slope turns by min_corner_bend or
+      // more within a few columns, and a window away on either side it turns by half as much
+      // at most (a line on a smooth surface turns gradually, even at a sphere's limb), on a
+      // segment of 4k peaks at least.
+      auto corner = [&] {
+        // Lines, not fragments: cut into pieces of a few peaks, a fragment's ids are guesses
+        // (realistic head, seed 6: an 11-peak fragment at the cheek's rim, cut 6 + 5, its first
+        // piece placed two ids off).
+        if (!corners || best_bend < min_corner_bend || n < 4 * k) return false;
+        float around = 0.f;
+        if (best - 2 * k >= 0) around = std::max(around, bend(best - k));
+        if (best + 2 * k <= n) around = std::max(around, bend(best + k));
+        return around <= 0.5f * best_bend;
+      };
+      const bool kink = texture_kinks && best_bend >= min_bend && lo > 0.f && lo >= kMinValleySideOfBright * bright &&
+                        (hi >= min_ratio * lo || crease() || crease_along());
+      if (kink || corner()) {
         cuts.push_back(best);
         i = best + k;
       } else {
@@ -663,9 +692,10 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
     segments = SplitAtOcclusionJunctions(std::move(segments), bright, options.min_junction_albedo_ratio,
                                          options.texture_window_px);
   }
-  if (options.min_kink_bend > 0 && options.min_junction_albedo_ratio > 0) {
+  if ((options.min_kink_bend > 0 && options.min_junction_albedo_ratio > 0) || options.min_corner_bend > 0) {
     segments = SplitAtKinks(std::move(segments), bright, options.min_junction_albedo_ratio, options.min_kink_bend,
-                            options.max_kink_valley_ratio, options.texture_window_px);
+                            options.max_kink_valley_ratio, static_cast<float>(options.min_corner_bend),
+                            options.texture_window_px);
   }
   if (options.min_row_step_px > 0) {
     segments = SplitAtSteps(std::move(segments), options.min_row_step_px, options.texture_window_px);

@@ -720,6 +720,47 @@ TEST(Segments, ALineThatBendsWhereTheTextureStepsIsCut) {
   EXPECT_EQ(pieces(make(121.f, 121.f, true, 1.f, 0.9f), no_crease).first, 1);
 }
 
+// Before a lit wall the object's line runs on at its limb into the wall's line at the same row
+// (clean ball at 640 px: slope 0.89 px per column on the limb, 0.00 on the wall), and the dark
+// limb and the wall show the same texture. A corner of the course is cut whatever the texture;
+// the same turn spread over the line (a sphere's line nearing its limb) is not, nor a corner
+// of a short fragment (under 20 peaks at 640 px), nor one below the limit, nor with the cut off.
+TEST(Segments, ALineIsCutAtACornerOfItsCourse) {
+  // The line over columns first_u .. last_u.
+  auto make = [](float turn, bool sharp, int first_u = 40, int last_u = 159) {
+    LinePeaks peaks = OneLineOfPeaks(
+        [&](float x) {
+          // Sharp: flat, then rising `turn` px per column from u = 100. Smooth: the slope
+          // growing from 0 to `turn` over the 120 columns.
+          return sharp ? 56.f + (x < 0 ? 0.f : turn * x) : 56.f + turn * (x + 60.f) * (x + 60.f) / 240.f;
+        },
+        [](LinePeak& p, float) { p.albedo = 60.f; });
+    for (int u = 0; u < peaks.image_size.width; ++u) {
+      if (u < first_u || u > last_u) peaks.columns[u].clear();
+    }
+    return peaks;
+  };
+  auto pieces = [](const LinePeaks& peaks, const SegmentOptions& o = SegmentOptions{}) {
+    std::vector<int> ends;
+    for (const Segment& s : GroupIntoSegments(peaks, o)) ends.push_back(s.last_u());
+    return ends;
+  };
+  const std::vector<int> cut = pieces(make(0.85f, true));
+  ASSERT_EQ(cut.size(), 2u);
+  EXPECT_NEAR(std::min(cut[0], cut[1]), 99, 1);
+  EXPECT_EQ(pieces(make(0.85f, false)).size(), 1u);
+  EXPECT_EQ(pieces(make(0.4f, true)).size(), 1u);
+  EXPECT_EQ(pieces(make(0.85f, true, 91, 109)).size(), 1u);  // 19 peaks
+  EXPECT_EQ(pieces(make(0.85f, true, 90, 109)).size(), 2u);  // 20
+  SegmentOptions off;
+  off.min_corner_bend = 0;
+  EXPECT_EQ(pieces(make(0.85f, true), off).size(), 1u);
+  // A line's course is cut where it turns whatever the texture: also without a texture photo.
+  const std::vector<int> untextured =
+      pieces(OneLineOfPeaks([](float x) { return 56.f + (x < 0 ? 0.f : 0.85f * x); }, [](LinePeak&, float) {}));
+  EXPECT_EQ(untextured.size(), 2u);
+}
+
 // Where a line fades out, the chain walks on into the next line's continuation 3 rows lower
 // (harsh pot, noise seed 20: line 41 into line 42 within two columns, with everything below one
 // id off): the row steps, and the line is cut there. A sharp bend of the same lines, without a

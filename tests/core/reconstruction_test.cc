@@ -801,10 +801,14 @@ TEST(Reconstruction, PeaksBetweenTheLinesOfADarkPatchAreDropped) {
 // silhouette, only one side has brighter lines; a segment of the band there that runs along a
 // row across the sloping lines is checked against the lines on that side too, and dropped.
 // Realistic imaging, noise seed 2: > 4 mm 0.119 -> 0.017 %, ids 99.93 -> 100.00 %.
+// The corner cut (SplitAtKinks) takes that segment's end off too (0.051 % with the check off),
+// so both runs here go without it.
 TEST(Reconstruction, PeaksAtADarkPatchsEdgeAreCheckedAgainstOneSide) {
-  ReconstructionOptions off;
+  ReconstructionOptions on;
+  on.segments.min_corner_bend = 0;
+  ReconstructionOptions off = on;
   off.labels.check_dark_patch_edges = false;
-  const OffOn m = MeasureOffOn("pot", "realistic", 2, off);
+  const OffOn m = MeasureOffOn("pot", "realistic", 2, off, on);
   EXPECT_GT(m.over_off, 0.001);
   EXPECT_LE(m.over_on, 0.0005);
   EXPECT_GE(m.ids_on, 0.999);
@@ -1090,9 +1094,13 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
   // drop the pot's top lines; an inversion of three ids or more is now an occlusion. The wall's
   // own lines, labelled in the object's frame with a wrong offset, reached above line 0: their
   // patch is dropped.
-  // At seed 2 the ball's reference column fell on the wall at the photo's edge.
+  // At seed 2 the ball's reference column fell on the wall at the photo's edge. On the clean
+  // ball, its lines ran on at both limbs into the wall's at the same row (line 28 into the
+  // wall's 52), and those long segments' votes tied the wall's lines to the ball's, 24 ids off:
+  // 33 % of all vertices > 4 mm until a line was cut at a corner of its course (SplitAtKinks).
   for (const auto& [name, preset, seed] : {std::tuple<std::string, std::string, unsigned>{"sphere", "realistic", 1},
-                                           {"sphere", "realistic", 2}, {"pot", "realistic", 1}, {"pot", "clean", 1}}) {
+                                           {"sphere", "realistic", 2}, {"sphere", "clean", 1}, {"pot", "realistic", 1},
+                                           {"pot", "clean", 1}}) {
     const auto scene = sim::MakeScene(name, 0.3);
     const sim::RasterShot shot = RenderShot(*scene, preset, seed);
     const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
@@ -1122,6 +1130,25 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
     EXPECT_GE(ids, 0.995) << name << " " << preset;
     EXPECT_GE(coverage, 0.9) << name << " " << preset;
   }
+}
+
+TEST(Reconstruction, ABallBeforeALitWallAt1280KeepsItsIds) {
+  // At 1280 px the realistic ball's lines run on at its limbs into the wall's as they do on
+  // the clean ball at 640 px (labelling took the wall for the ball's own lines: 19 and 33 % of
+  // all vertices > 4 mm at seeds 1 and 2); cut at those corners, the wall's lines are dropped.
+  const Rig rig = MakePrototypeRig(1280);
+  const auto scene = sim::MakeScene("sphere", 0.3);
+  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
+  imaging.supersample = 2;
+  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  const auto every = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0, false);
+  const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+  std::printf("ball before a grey wall at 1280 px: every vertex > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n",
+              100 * every.fraction_over_threshold, 100 * ids, 100 * coverage);
+  EXPECT_LE(every.fraction_over_threshold, 0.002);  // measured 0.033 %
+  EXPECT_GE(ids, 0.995);
+  EXPECT_GE(coverage, 0.96);  // measured 97.2 %
 }
 
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {

@@ -190,6 +190,12 @@ struct SegmentOptions {
   // the line darker than this share of its sides (LinePeak::rim_valley), or along the line's
   // own course: a rim's shading crease. 0 = only the texture step.
   double max_kink_valley_ratio = 0.96;
+  // Beyond the paper: a line is also cut at a corner of its course, whatever the texture: the
+  // slope turns by at least this much (px per column, the same windows) and half as much at
+  // most a window away on either side, on segments of 20 peaks or more (per 640 px). An
+  // object's line runs on into a lit wall's at its limb, at the same row, ids apart (segments.cc,
+  // SplitAtKinks). 0 = off.
+  double min_corner_bend = 0.5;
   // Beyond the paper: a line is cut where its row steps by this much, the lines fitted to 5
   // columns either side (per 640 px) meeting that far apart: on one surface a line bends but
   // does not jump; where it fades out, the chain can walk on into the next line's continuation
