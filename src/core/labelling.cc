@@ -729,12 +729,12 @@ int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<s
 // guessed; none that hold the top-most lines are.
 constexpr float kPatchWeight = 10.0f;
 constexpr int kMinPatchPeaksAt640 = 60;
-// Each segment's patch (a root index): the segments joined by votes of kPatchWeight per 640 px
-// (w: WidthScale), shadows left out; 2c and 5b.
+// Each segment's patch (a root index): the segments joined by votes of `weight` per 640 px
+// (w: WidthScale), shadows left out; 2c (kPatchWeight) and 5b (kTopPatchWeight).
 std::vector<int> PatchRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
-                            const std::vector<int>& label, int w) {
+                            const std::vector<int>& label, int w, float weight = kPatchWeight) {
   return BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return !nb.shadow && nb.weight >= kPatchWeight * w && Comparable(label, component, a, nb.other);
+    return !nb.shadow && nb.weight >= weight * w && Comparable(label, component, a, nb.other);
   });
 }
 std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
@@ -777,7 +777,7 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 }
 
 // 5b. Patches that reach above line 0 (beyond the paper). A patch (segments joined by votes of
-// kPatchWeight per 640 px, as in 2c) is one surface whose lines hold their relative ids; where
+// kTopPatchWeight per 640 px; see below) is one surface whose lines hold their relative ids; where
 // a tenth of its peaks, and half the top line's minimum extent, lie on lines above the top-most
 // line, its offset against the rest is impossible and its ids are a guess: all of it is
 // dropped (the anchor's patch stays). Before a lit wall the wall's lines hang on the object by a
@@ -791,11 +791,19 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 // of coverage to a right patch with one fragment above the top; with a tenth no black-velvet
 // photo changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
 constexpr double kMinShareAboveTheTop = 0.1;
+// The patches here are joined by votes of half 2c's weight: under harsh imaging at 1280 px the
+// wall's lines break into fragments joined by votes of 6-15, so its lower patches, without a
+// line above the top, stayed in the ball's frame (ball, pot and head before a grey wall at
+// 1280 px, every vertex > 4 mm: harsh ball 11.8 -> 0.04 % at seed 1 and 0.68 -> 0 at seed 2,
+// harsh pot 19.9 -> 0.02 %, harsh head 1.04 -> 0.06 %); the wall's votes with the object are
+// 0.2-1.7. No black-velvet photo changes (640 px seeds 1-10 and the realistic head, ball and
+// pot at seeds 11-30, 1280 px seeds 1-3), nor any before the wall at 640 px (seeds 1-6).
+constexpr float kTopPatchWeight = 0.5f * kPatchWeight;
 void DropPatchesAboveTheTop(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                             const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
                             int top, int min_top_extent, int w, std::vector<char>& labelled) {
   const int n = static_cast<int>(graph.size());
-  const std::vector<int> block = PatchRoots(graph, component, label, w);
+  const std::vector<int> block = PatchRoots(graph, component, label, w, kTopPatchWeight);
   std::vector<int> above(n, 0), all(n, 0);  // per patch: peaks of its labelled segments above line 0, all
   for (int a = 0; a < n; ++a) {
     if (!labelled[a]) continue;

@@ -42,6 +42,7 @@ class ParametersPanel : public QWidget {
   QCheckBox* track_lines_box() const { return track_lines_; }
   QSpinBox* sampling_step_box() const { return sampling_step_; }
   QPushButton* reconstruct_button() const { return reconstruct_; }
+  QLabel* summary_label() const { return summary_; }
 
  signals:
   // A value changed; `kind` says which stages must re-run.

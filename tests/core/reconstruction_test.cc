@@ -1136,19 +1136,25 @@ TEST(Reconstruction, ABallBeforeALitWallAt1280KeepsItsIds) {
   // At 1280 px the realistic ball's lines run on at its limbs into the wall's as they do on
   // the clean ball at 640 px (labelling took the wall for the ball's own lines: 19 and 33 % of
   // all vertices > 4 mm at seeds 1 and 2); cut at those corners, the wall's lines are dropped.
+  // Under harsh imaging the wall's lines break into fragments, and its lower part, joined to
+  // the part above line 0 by votes of less than a patch's weight, stayed in the ball's frame
+  // (11.8 %) until step 5b joined its patches by half that weight.
   const Rig rig = MakePrototypeRig(1280);
   const auto scene = sim::MakeScene("sphere", 0.3);
-  sim::ImagingOptions imaging = sim::ImagingPreset("realistic");
-  imaging.supersample = 2;
-  const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
-  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
-  const auto every = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0, false);
-  const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
-  std::printf("ball before a grey wall at 1280 px: every vertex > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n",
-              100 * every.fraction_over_threshold, 100 * ids, 100 * coverage);
-  EXPECT_LE(every.fraction_over_threshold, 0.002);  // measured 0.033 %
-  EXPECT_GE(ids, 0.995);
-  EXPECT_GE(coverage, 0.96);  // measured 97.2 %
+  for (const std::string preset : {"realistic", "harsh"}) {
+    sim::ImagingOptions imaging = sim::ImagingPreset(preset);
+    imaging.supersample = 2;
+    const sim::RasterShot shot = sim::RenderRasterShot(*scene, rig, imaging);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const auto every = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0, false);
+    const double ids = IdAccuracy(r, *scene, shot.rig), coverage = sim::MeshCoverage(r.mesh, shot, shot.rig);
+    std::printf("ball before a grey wall at 1280 px, %s: every vertex > 4 mm %.3f %%, ids %.2f %%, coverage %.2f %%\n",
+                preset.c_str(), 100 * every.fraction_over_threshold, 100 * ids, 100 * coverage);
+    // Measured: realistic 0.033 %, 99.99 %, 97.2 %; harsh 0.036 %, 99.98 %, 92.7 %.
+    EXPECT_LE(every.fraction_over_threshold, preset == "harsh" ? 0.01 : 0.002) << preset;
+    EXPECT_GE(ids, preset == "harsh" ? 0.99 : 0.995) << preset;
+    EXPECT_GE(coverage, preset == "harsh" ? 0.9 : 0.96) << preset;
+  }
 }
 
 TEST(Reconstruction, HeadAt1280KeepsItsNoseOnItsLines) {

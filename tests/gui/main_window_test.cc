@@ -598,6 +598,29 @@ class MainWindowTest : public QObject {
     WaitForJob(window_.get(), spy);
   }
 
+  void saysWhenTheLaserIsOverexposed() {
+    // The realistic head clips none of its peaks, and the summary says nothing of it.
+    QVERIFY(!window_->parameters()->summary_label()->text().contains(QStringLiteral("overexposed")));
+    // A laser four times too bright clips a fifth to a half of the ball's line peaks: the
+    // summary of the last reconstruction says so, beside the counts.
+    sim::ImagingOptions imaging = sim::RealisticImaging();
+    imaging.supersample = 2;
+    imaging.laser_peak = 900;
+    const fs::path bright = scratch_ / "bright";
+    sim::WriteRasterShot(sim::RenderRasterShot(*sim::MakeScene("sphere"), rig_, imaging), bright);
+    QSignalSpy spy(window_.get(), &MainWindow::jobFinished);
+    QVERIFY(window_->OpenFolder(QString::fromStdString(bright.string())));
+    const JobOutcome outcome = WaitForJob(window_.get(), spy);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    QVERIFY(outcome.result && outcome.result->peaks.Overexposed());
+    const QString summary = window_->parameters()->summary_label()->text();
+    QVERIFY2(summary.contains(QStringLiteral("The laser is overexposed")), qPrintable(summary));
+    QVERIFY(window_->viewport()->NumCells() > 1000);  // the mesh is still made and shown
+    spy.clear();
+    QVERIFY(window_->OpenFolder(QString::fromStdString(pair_dir_.string())));
+    WaitForJob(window_.get(), spy);
+  }
+
   void captureDockTakesAndOpensAPair() {
     // The simulated camera + raster controller of hw/capture.h, wired by their flash signal.
     CapturePanel* panel = window_->capture_panel();
