@@ -636,6 +636,19 @@ void DropUnreachedSegments(const std::vector<std::vector<Neighbour>>& graph, con
   }
 }
 
+constexpr float kPatchWeight = 10.0f;
+constexpr int kMinPatchPeaksAt640 = 60;
+// Each segment's patch (a root index): the segments joined by votes of `weight` per 640 px
+// (w: WidthScale), shadows left out; 2c (kPatchWeight) and 5b (kTopPatchWeight).
+std::vector<int> PatchRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
+                            const std::vector<int>& label, int w, float weight = kPatchWeight) {
+  return BlockRoots(graph, [&](int a, const Neighbour& nb) {
+    return !nb.shadow && nb.weight >= weight * w && Comparable(label, component, a, nb.other);
+  });
+}
+// 5b's patches (DropPatchesAboveTheTop, where the weight is explained).
+constexpr float kTopPatchWeight = 0.5f * kPatchWeight;
+
 // Step 5's choice of the top-most line: the lowest label with real extent (a few short specks
 // of noise above the raster must not shift every id by one), one of whose segments spans half
 // the minimum extent at least, and, where seen_clear is given, seen clear of anything above it
@@ -684,9 +697,16 @@ int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& la
 // kMinOcclusionInversion). No photo of the scenes before black velvet changes (640 px seeds
 // 1-10, 1280 px seeds 1-3, every scene and preset).
 // Falls back to TopMostLine's rule where no line qualifies (line 0 near the top edge).
+// Only segments of patches (patch: each segment's root, 5b's joins) that hold kMinTopPatchShare of
+// the labelled peaks count: before a dim wall (albedo 0.1) its lines break into fragments, and a
+// patch of a few of them in the object's frame, near the photo's top edge, was seen clear (the
+// realistic ball at seed 1: a patch of 1.5 % of the peaks at row 17, 11 lines above the ball's
+// top line, taken for line 0: 100 % of the vertices off). The harsh pot's neck, cut off from
+// its body by the dark band, is a third of its peaks.
+constexpr double kMinTopPatchShare = 0.05;
 int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<std::vector<Entry>>& columns,
                        const std::vector<int>& label, const std::vector<char>& labelled, int min_extent,
-                       double spacing_px, int min_line_peaks) {
+                       double spacing_px, int min_line_peaks, const std::vector<int>& patch) {
   const float room = static_cast<float>(2.0 * spacing_px);
   std::vector<int> clear_peaks(segments.size(), 0);
   for (const std::vector<Entry>& col : columns) {
@@ -704,8 +724,16 @@ int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<s
   }
   // A segment is seen clear where half its peaks are: the lines of a wall behind an object end
   // raggedly at its contour, with a few columns clear above each end.
+  std::vector<long> patch_peaks(segments.size(), 0);
+  long all_peaks = 0;
+  for (size_t s = 0; s < segments.size(); ++s) {
+    if (!labelled[s]) continue;
+    patch_peaks[patch[s]] += static_cast<long>(segments[s].peaks.size());
+    all_peaks += static_cast<long>(segments[s].peaks.size());
+  }
   std::map<int, int> seen_clear;
   for (size_t s = 0; s < segments.size(); ++s) {
+    if (static_cast<double>(patch_peaks[patch[s]]) < kMinTopPatchShare * static_cast<double>(all_peaks)) continue;
     if (labelled[s] && 2 * clear_peaks[s] >= static_cast<int>(segments[s].peaks.size())) {
       seen_clear[label[s]] += clear_peaks[s];
     }
@@ -727,16 +755,6 @@ int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<s
 // 3.7 -> 0.4 %); so does one right patch of 257 peaks on the harsh pot at seed 4 (69 %;
 // coverage 51.5 -> 47.6 %). Patches below min_agreement are returned, to be dropped, not
 // guessed; none that hold the top-most lines are.
-constexpr float kPatchWeight = 10.0f;
-constexpr int kMinPatchPeaksAt640 = 60;
-// Each segment's patch (a root index): the segments joined by votes of `weight` per 640 px
-// (w: WidthScale), shadows left out; 2c (kPatchWeight) and 5b (kTopPatchWeight).
-std::vector<int> PatchRoots(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
-                            const std::vector<int>& label, int w, float weight = kPatchWeight) {
-  return BlockRoots(graph, [&](int a, const Neighbour& nb) {
-    return !nb.shadow && nb.weight >= weight * w && Comparable(label, component, a, nb.other);
-  });
-}
 std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                                   const std::vector<int>& label, const std::vector<Segment>& segments,
                                   const std::vector<char>& labelled, int anchor_segment, double min_agreement,
@@ -791,14 +809,13 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 // of coverage to a right patch with one fragment above the top; with a tenth no black-velvet
 // photo changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
 constexpr double kMinShareAboveTheTop = 0.1;
-// The patches here are joined by votes of half 2c's weight: under harsh imaging at 1280 px the
+// The patches here are joined by votes of half 2c's weight (kTopPatchWeight): under harsh imaging at 1280 px the
 // wall's lines break into fragments joined by votes of 6-15, so its lower patches, without a
 // line above the top, stayed in the ball's frame (ball, pot and head before a grey wall at
 // 1280 px, every vertex > 4 mm: harsh ball 11.8 -> 0.04 % at seed 1 and 0.68 -> 0 at seed 2,
 // harsh pot 19.9 -> 0.02 %, harsh head 1.04 -> 0.06 %); the wall's votes with the object are
 // 0.2-1.7. No black-velvet photo changes (640 px seeds 1-10 and the realistic head, ball and
 // pot at seeds 11-30, 1280 px seeds 1-3), nor any before the wall at 640 px (seeds 1-6).
-constexpr float kTopPatchWeight = 0.5f * kPatchWeight;
 void DropPatchesAboveTheTop(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
                             const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
                             int top, int min_top_extent, int w, std::vector<char>& labelled) {
@@ -1791,7 +1808,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // 9-11 px in the unlit gap above line 0, which the spacing votes and the depth check both put
   // one line higher) can add up to the extent, but each is short.
   const int top = TopMostVisibleLine(segments, columns, label, labelled, options.min_top_line_extent_px,
-                                     NominalSpacingPx(rig), kTrustedLengthAt640 * WidthScale(rig));
+                                     NominalSpacingPx(rig), kTrustedLengthAt640 * WidthScale(rig),
+                                     PatchRoots(graph, component, label, WidthScale(rig), kTopPatchWeight));
   if (top == INT32_MAX) {
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");

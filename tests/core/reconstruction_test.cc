@@ -1132,6 +1132,29 @@ TEST(Reconstruction, AnObjectBeforeALitWallKeepsItsIds) {
   }
 }
 
+TEST(Reconstruction, ADimWallsFragmentsAreNotTakenForLineZero) {
+  // Before a darker wall (albedo 0.1) the wall's lines break into fragments. A few of them near
+  // the photo's top edge, labelled in the object's frame and with no line seen above them, were
+  // taken for line 0 (the ball at seed 1: a patch of 1.5 % of the peaks, 11 lines above the
+  // ball's top; the pot at seeds 2 and 3): every vertex came out 11-12 ids off. Line 0 is now
+  // sought among patches holding 5 % of the peaks at least.
+  for (const auto& [name, seed] : {std::pair<std::string, unsigned>{"sphere", 1}, {"pot", 2}}) {
+    const auto scene = sim::MakeScene(name, 0.1);
+    const sim::RasterShot shot = RenderShot(*scene, "realistic", seed);
+    const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+    const auto object = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+    const auto every = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0, false);
+    const double ids = IdAccuracy(r, *scene, shot.rig);
+    std::printf("%s before a dark wall, seed %u: > 4 mm %.3f %% (every vertex %.3f %%), ids %.2f %%\n", name.c_str(),
+                seed, 100 * object.fraction_over_threshold, 100 * every.fraction_over_threshold, 100 * ids);
+    EXPECT_GE(ids, 0.995) << name;
+    EXPECT_LE(object.fraction_over_threshold, 0.002) << name;
+    // Measured 2.2 % (ball) and 0.12 %: on the ball a piece of the wall's lines in its frame,
+    // none above line 0, stays (issue note).
+    EXPECT_LE(every.fraction_over_threshold, 0.03) << name;
+  }
+}
+
 TEST(Reconstruction, ABallBeforeALitWallAt1280KeepsItsIds) {
   // At 1280 px the realistic ball's lines run on at its limbs into the wall's as they do on
   // the clean ball at 640 px (labelling took the wall for the ball's own lines: 19 and 33 % of
