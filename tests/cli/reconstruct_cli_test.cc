@@ -35,6 +35,17 @@ class ReconstructCli : public ::testing::Test {
   static std::string Inputs() {
     return "--laser " + P("laser.png") + " --texture " + P("texture.png") + " --rig " + P("rig.yml");
   }
+  // Renders scene under `imaging` (the prototype rig) into the folder `name` and returns the
+  // folder and reconstruct's input options for that pair.
+  static std::pair<fs::path, std::string> PairIn(const std::string& name, const std::string& scene,
+                                                 const sim::ImagingOptions& imaging) {
+    const fs::path folder = dir_->path() / name;
+    fs::create_directories(folder);
+    sim::WriteRasterShot(sim::RenderRasterShot(*sim::MakeScene(scene), MakePrototypeRig(), imaging), folder, ".png",
+                         false);
+    return {folder, "--laser " + test::ShellQuote(folder / "laser.png") + " --texture " +
+                        test::ShellQuote(folder / "texture.png") + " --rig " + test::ShellQuote(folder / "rig.yml")};
+  }
   static ScratchDir* dir_;
 };
 ScratchDir* ReconstructCli::dir_ = nullptr;
@@ -66,12 +77,7 @@ TEST_F(ReconstructCli, SaysWhenAPhotoLosesLinesAndWhatItDropped) {
   // uncertain (step 9); the user is told why the mesh has holes, and the report counts them.
   sim::ImagingOptions imaging = sim::ImagingPreset("harsh");
   imaging.supersample = 3;
-  const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("head"), MakePrototypeRig(), imaging);
-  const fs::path dim = dir_->path() / "dim";
-  fs::create_directories(dim);
-  sim::WriteRasterShot(shot, dim, ".png", false);
-  const std::string in = "--laser " + test::ShellQuote(dim / "laser.png") + " --texture " +
-                         test::ShellQuote(dim / "texture.png") + " --rig " + test::ShellQuote(dim / "rig.yml");
+  const auto [dim, in] = PairIn("dim", "head", imaging);
   const auto r = RunLasersnap("reconstruct " + in + " --output " + test::ShellQuote(dim / "mesh.ply") +
                               " --json-report " + test::ShellQuote(dim / "report.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -89,12 +95,7 @@ TEST_F(ReconstructCli, SaysWhenTheLaserIsOverexposed) {
   sim::ImagingOptions imaging = sim::RealisticImaging();
   imaging.supersample = 2;
   imaging.laser_peak = 900;
-  const sim::RasterShot shot = sim::RenderRasterShot(*sim::MakeScene("sphere"), MakePrototypeRig(), imaging);
-  const fs::path bright = dir_->path() / "bright";
-  fs::create_directories(bright);
-  sim::WriteRasterShot(shot, bright, ".png", false);
-  const std::string in = "--laser " + test::ShellQuote(bright / "laser.png") + " --texture " +
-                         test::ShellQuote(bright / "texture.png") + " --rig " + test::ShellQuote(bright / "rig.yml");
+  const auto [bright, in] = PairIn("bright", "sphere", imaging);
   const auto r = RunLasersnap("reconstruct " + in + " --output " + test::ShellQuote(bright / "mesh.ply") +
                               " --json-report " + test::ShellQuote(bright / "report.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
