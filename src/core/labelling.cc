@@ -722,21 +722,21 @@ int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<s
       above = e.v;
     }
   }
-  // A segment is seen clear where half its peaks are: the lines of a wall behind an object end
-  // raggedly at its contour, with a few columns clear above each end.
-  std::vector<long> patch_peaks(segments.size(), 0);
+  std::vector<long> patch_peaks(segments.size(), 0);  // labelled peaks per patch
   long all_peaks = 0;
   for (size_t s = 0; s < segments.size(); ++s) {
     if (!labelled[s]) continue;
     patch_peaks[patch[s]] += static_cast<long>(segments[s].peaks.size());
     all_peaks += static_cast<long>(segments[s].peaks.size());
   }
+  // A segment is seen clear where half its peaks are: the lines of a wall behind an object end
+  // raggedly at its contour, with a few columns clear above each end.
   std::map<int, int> seen_clear;
   for (size_t s = 0; s < segments.size(); ++s) {
-    if (static_cast<double>(patch_peaks[patch[s]]) < kMinTopPatchShare * static_cast<double>(all_peaks)) continue;
-    if (labelled[s] && 2 * clear_peaks[s] >= static_cast<int>(segments[s].peaks.size())) {
-      seen_clear[label[s]] += clear_peaks[s];
+    if (!labelled[s] || static_cast<double>(patch_peaks[patch[s]]) < kMinTopPatchShare * static_cast<double>(all_peaks)) {
+      continue;
     }
+    if (2 * clear_peaks[s] >= static_cast<int>(segments[s].peaks.size())) seen_clear[label[s]] += clear_peaks[s];
   }
   const int top = TopMostLine(segments, label, labelled, min_extent, &seen_clear);
   return top != INT32_MAX ? top : TopMostLine(segments, label, labelled, min_extent);
@@ -809,18 +809,18 @@ std::vector<char> AmbiguousBlocks(const std::vector<std::vector<Neighbour>>& gra
 // of coverage to a right patch with one fragment above the top; with a tenth no black-velvet
 // photo changes (640 px seeds 1-10, 1280 px seeds 1-3, every scene and preset).
 constexpr double kMinShareAboveTheTop = 0.1;
-// The patches here are joined by votes of half 2c's weight (kTopPatchWeight): under harsh imaging at 1280 px the
-// wall's lines break into fragments joined by votes of 6-15, so its lower patches, without a
-// line above the top, stayed in the ball's frame (ball, pot and head before a grey wall at
+// The patches here are joined by votes of half 2c's weight (kTopPatchWeight): under harsh
+// imaging at 1280 px the wall's lines break into fragments joined by votes of 6-15, so its
+// lower patches, without a line above the top, stayed in the ball's frame (ball, pot and head before a grey wall at
 // 1280 px, every vertex > 4 mm: harsh ball 11.8 -> 0.04 % at seed 1 and 0.68 -> 0 at seed 2,
 // harsh pot 19.9 -> 0.02 %, harsh head 1.04 -> 0.06 %); the wall's votes with the object are
 // 0.2-1.7. No black-velvet photo changes (640 px seeds 1-10 and the realistic head, ball and
 // pot at seeds 11-30, 1280 px seeds 1-3), nor any before the wall at 640 px (seeds 1-6).
-void DropPatchesAboveTheTop(const std::vector<std::vector<Neighbour>>& graph, const std::vector<int>& component,
-                            const std::vector<int>& label, const std::vector<Segment>& segments, int anchor_segment,
-                            int top, int min_top_extent, int w, std::vector<char>& labelled) {
-  const int n = static_cast<int>(graph.size());
-  const std::vector<int> block = PatchRoots(graph, component, label, w, kTopPatchWeight);
+// block: each segment's patch (PatchRoots with kTopPatchWeight).
+void DropPatchesAboveTheTop(const std::vector<int>& block, const std::vector<int>& label,
+                            const std::vector<Segment>& segments, int anchor_segment, int top, int min_top_extent,
+                            std::vector<char>& labelled) {
+  const int n = static_cast<int>(block.size());
   std::vector<int> above(n, 0), all(n, 0);  // per patch: peaks of its labelled segments above line 0, all
   for (int a = 0; a < n; ++a) {
     if (!labelled[a]) continue;
@@ -1807,15 +1807,15 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // specks about one spacing above line 0 (on the pot under harsh imaging, seed 5: three of
   // 9-11 px in the unlit gap above line 0, which the spacing votes and the depth check both put
   // one line higher) can add up to the extent, but each is short.
+  // Steps 5 and 5b judge the same patches (the labels do not change between them).
+  const std::vector<int> top_patch = PatchRoots(graph, component, label, WidthScale(rig), kTopPatchWeight);
   const int top = TopMostVisibleLine(segments, columns, label, labelled, options.min_top_line_extent_px,
-                                     NominalSpacingPx(rig), kTrustedLengthAt640 * WidthScale(rig),
-                                     PatchRoots(graph, component, label, WidthScale(rig), kTopPatchWeight));
+                                     NominalSpacingPx(rig), kTrustedLengthAt640 * WidthScale(rig), top_patch);
   if (top == INT32_MAX) {
     ThrowNothingToReconstruct("laser lines were found but none could be labelled; the top-most "
                               "line must be visible and long enough");
   }
-  DropPatchesAboveTheTop(graph, component, label, segments, roots.front(), top, options.min_top_line_extent_px,
-                         WidthScale(rig), labelled);
+  DropPatchesAboveTheTop(top_patch, label, segments, roots.front(), top, options.min_top_line_extent_px, labelled);
   if (options.check_surface_continuity) {
     if (CheckSurfaceContinuity(segments, columns, rig, top, options.use_near_flanks,
                                options.min_moved_fragment_coverage, options.depth_edge_step_fraction,
