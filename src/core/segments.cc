@@ -479,13 +479,14 @@ class PeakLineFits {
 // window away the turn is as large, at a corner it is gone.
 // Before the smoothing (like the other cuts), on the raw sub-pixel centres.
 std::vector<Segment> SplitAtKinks(std::vector<Segment> segments, float bright, double min_ratio, double min_bend,
-                                  double max_valley_ratio, float min_corner_bend, int w) {
+                                  double max_valley_ratio, double min_corner_bend, int w) {
   const int k = 5 * w;
   // min_ratio or min_bend 0: no texture-step kinks; min_corner_bend 0: no corners.
   const bool texture_kinks = min_ratio > 0 && min_bend > 0, corners = min_corner_bend > 0;
   if (!texture_kinks && !corners) return segments;
-  const float min_any_bend = static_cast<float>(
-      texture_kinks && corners ? std::min<double>(min_bend, min_corner_bend) : texture_kinks ? min_bend : min_corner_bend);
+  constexpr double kNever = std::numeric_limits<double>::infinity();
+  const float min_any_bend =
+      static_cast<float>(std::min(texture_kinks ? min_bend : kNever, corners ? min_corner_bend : kNever));
   std::vector<std::vector<int>> all_cuts(segments.size());
   ForEachSegment(segments.size(), [&](int si) {
     const auto& p = segments[si].peaks;
@@ -694,8 +695,7 @@ std::vector<Segment> GroupIntoSegments(const LinePeaks& peaks, const SegmentOpti
   }
   if ((options.min_kink_bend > 0 && options.min_junction_albedo_ratio > 0) || options.min_corner_bend > 0) {
     segments = SplitAtKinks(std::move(segments), bright, options.min_junction_albedo_ratio, options.min_kink_bend,
-                            options.max_kink_valley_ratio, static_cast<float>(options.min_corner_bend),
-                            options.texture_window_px);
+                            options.max_kink_valley_ratio, options.min_corner_bend, options.texture_window_px);
   }
   if (options.min_row_step_px > 0) {
     segments = SplitAtSteps(std::move(segments), options.min_row_step_px, options.texture_window_px);
