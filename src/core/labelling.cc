@@ -113,6 +113,7 @@ struct Entry {
   bool rim_below = false;     // a nearer surface's dark rim lies between this peak and the next
   bool flank_below = false;  // the next peak down is on a nearer surface's top flank
   bool dark_below = false;   // step 1 dropped dark-patch peaks between this one and the next
+  float prominence = 0.f;    // LinePeak::prominence
 };
 
 struct EdgeVotes {
@@ -704,16 +705,35 @@ int TopMostLine(const std::vector<Segment>& segments, const std::vector<int>& la
 // top line, taken for line 0: 100 % of the vertices off). The harsh pot's neck, cut off from
 // its body by the dark band, is a third of its peaks.
 constexpr double kMinTopPatchShare = 0.05;
+// Nor do ghosts of the top line: JPEG codes the red channel's colour at half resolution in
+// blocks of 16 rows, and a bright line's ringing spreads through its block, above the line
+// (where no line above hides it) a faint copy 5-8 px higher, as long as the line. Before a grey
+// wall the threshold fell to its floor and the harsh pot's (seed 5) passed as line 0:
+// prominence 8-11 against the real top line's 60. Every id came out one too high.
+constexpr float kMaxGhostProminence = 0.3f;
+constexpr double kGhostReachSpacings = 1.5;
 int TopMostVisibleLine(const std::vector<Segment>& segments, const std::vector<std::vector<Entry>>& columns,
                        const std::vector<int>& label, const std::vector<char>& labelled, int min_extent,
                        double spacing_px, int min_line_peaks, const std::vector<int>& patch) {
   const float room = static_cast<float>(2.0 * spacing_px);
+  // Ghosts first: peaks that stand out less than kMaxGhostProminence of the peak next below
+  // them, within kGhostReachSpacings line spacings, in half their segment's columns.
+  const float ghost_reach = static_cast<float>(kGhostReachSpacings * spacing_px);
+  std::vector<int> faint_peaks(segments.size(), 0);
+  for (const std::vector<Entry>& col : columns) {
+    for (size_t k = 0; k + 1 < col.size(); ++k) {
+      const Entry &e = col[k], &below = col[k + 1];
+      faint_peaks[e.segment] += below.v - e.v <= ghost_reach && e.prominence < kMaxGhostProminence * below.prominence;
+    }
+  }
+  const auto ghost = [&](int s) { return 2 * faint_peaks[s] >= static_cast<int>(segments[s].peaks.size()); };
   std::vector<int> clear_peaks(segments.size(), 0);
   for (const std::vector<Entry>& col : columns) {
     // The nearest peak above of a labelled segment, or of a dropped one longer than a fragment
-    // (a dropped line is still a line; a speck of noise is not).
+    // (a dropped line is still a line; a speck of noise is not), ghosts left out.
     float above = -std::numeric_limits<float>::infinity();
     for (const Entry& e : col) {
+      if (ghost(e.segment)) continue;
       if (!labelled[e.segment]) {
         if (static_cast<int>(segments[e.segment].peaks.size()) > min_line_peaks) above = e.v;
         continue;
@@ -970,7 +990,10 @@ std::vector<std::vector<Entry>> ColumnIndex(const std::vector<Segment>& segments
   // Filled in InFirstRowOrder (the sort cost 0.5 ms at 1280 px in the segments' own order);
   // equal rows stay in the segments' index order, as before.
   for (const int si : InFirstRowOrder(segments)) {
-    for (const LinePeak& p : segments[si].peaks) columns[p.u].push_back({p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+    for (const LinePeak& p : segments[si].peaks) {
+      Entry& e = columns[p.u].emplace_back(Entry{p.v, si, p.shadow_below, p.albedo, p.rim_below, p.flank_below});
+      e.prominence = p.prominence;
+    }
   }
   for (auto& c : columns) {
     InsertionSort(c.begin(), c.end(),
@@ -1806,7 +1829,8 @@ Labelling LabelSegments(std::vector<Segment>& segments, const Rig& rig, const La
   // it has real extent, and one of its segments must span half the minimum extent at least:
   // specks about one spacing above line 0 (on the pot under harsh imaging, seed 5: three of
   // 9-11 px in the unlit gap above line 0, which the spacing votes and the depth check both put
-  // one line higher) can add up to the extent, but each is short.
+  // one line higher: pieces of its JPEG ghost, kMaxGhostProminence) can add up to the extent,
+  // but each is short.
   // Steps 5 and 5b judge the same patches (the labels do not change between them).
   const std::vector<int> top_patch = PatchRoots(graph, component, label, WidthScale(rig), kTopPatchWeight);
   const int top = TopMostVisibleLine(segments, columns, label, labelled, options.min_top_line_extent_px,

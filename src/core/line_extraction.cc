@@ -478,6 +478,7 @@ std::vector<LinePeak> FaintCandidatesOfProfile(const LinePeaks& peaks, const cv:
     const PeakProfile measured = MeasurePeak(profile, 0, i, r_up, r_down, std::min(dip_up, dip_down));
     LinePeak candidate{u, measured.v + first_row, peak, measured.width};
     candidate.symmetry = measured.symmetry;
+    candidate.prominence = peak - std::min(dip_up, dip_down);
     if (!peaks.texture_bgr.empty()) candidate.albedo = TextureUnder(peaks.texture_bgr, u, candidate.v, peaks.laser_channel);
     found.push_back(candidate);
   }
@@ -741,6 +742,7 @@ LinePeaks ExtractLinePeaks(const cv::Mat& laser_bgr, const LineExtractionOptions
         if (profile.width > max_width) return;
         LinePeak found{u, profile.v, peak, profile.width};
         found.symmetry = profile.symmetry;
+        found.prominence = peak - bg;
         if (normalize) found.albedo = TextureUnder(texture_bgr, u, found.v, ch);
         clipped += laser_bgr.at<cv::Vec3b>(v, u)[ch] >= kClippedLevel;
         out.push_back(found);

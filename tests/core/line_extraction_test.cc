@@ -63,6 +63,25 @@ TEST(LineExtraction, SubPixelCentresOnCleanLines) {
   EXPECT_LT(std::sqrt(sum2 / count), 0.03);
 }
 
+TEST(LineExtraction, AProminenceIsTheLinesLevelAboveTheAmbientLight) {
+  // Labelling tells a JPEG ghost from a line by how far each stands out, which ambient light
+  // must not change: the same lines over 10 and 50 grey levels of it.
+  const std::vector<double> rows = {40.0, 62.0, 90.0};
+  const LinePeaks dark = ExtractLinePeaks(DrawLines(rows, 0.0, 120, 10, 0.0), LineExtractionOptions{});
+  const LinePeaks lit = ExtractLinePeaks(DrawLines(rows, 0.0, 120, 50, 0.0), LineExtractionOptions{});
+  for (int u = 5; u < 315; u += 10) {
+    ASSERT_EQ(dark.columns[u].size(), rows.size());
+    ASSERT_EQ(lit.columns[u].size(), rows.size());
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const LinePeak &a = dark.columns[u][i], &b = lit.columns[u][i];
+      EXPECT_NEAR(b.intensity - a.intensity, 40.0, 0.6);
+      EXPECT_NEAR(b.prominence, a.prominence, 0.6);
+      // Above the lowest level within 4 rows, where the line's tails still add a grey level.
+      EXPECT_NEAR(a.prominence, a.intensity - 11.0, 0.6);
+    }
+  }
+}
+
 // A nearer surface's contour running along a line: the rendered clean head's column 320,
 // rows 369-380, where the lower lip hides the upper half of line 51 (its plane meets the chin
 // at row 372.8, right at the contour) and the lip's underside is a dark rim in the texture

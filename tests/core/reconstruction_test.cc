@@ -1155,6 +1155,46 @@ TEST(Reconstruction, ADimWallsFragmentsAreNotTakenForLineZero) {
   }
 }
 
+TEST(Reconstruction, AJpegGhostOfTheTopLineIsNotLineZero) {
+  // JPEG codes colour at half resolution, in blocks of 16 rows: the top line's red rings through
+  // its block, and where no line lies above, a faint copy of it shows 5-8 px higher. Under harsh
+  // imaging before a grey wall the threshold falls to its floor (5) and the pot's (seed 5)
+  // ghost is found, three segments along the whole top line; it was taken for line 0, and every
+  // vertex came out one id off. Labelling step 5 now passes over peaks that stand out less than
+  // 0.3 of the peak below them.
+  const auto scene = sim::MakeScene("pot", 0.3);
+  const sim::RasterShot shot = RenderShot(*scene, "harsh", 5);
+  const ReconstructionResult r = Reconstruct(shot.laser_bgr, shot.texture_bgr, shot.rig, ReconstructionOptions{});
+  // The ghost is there: peaks on the pot up to 12 rows above its top line's pixels in their
+  // column, where no line falls.
+  std::vector<int> top_line_row(shot.line_id.cols, shot.line_id.rows);
+  for (int u = 0; u < shot.line_id.cols; ++u) {
+    for (int v = 0; v < shot.line_id.rows; ++v) {
+      if (shot.object_mask.at<uchar>(v, u) && shot.line_id.at<short>(v, u) == 0) {
+        top_line_row[u] = v;
+        break;
+      }
+    }
+  }
+  int ghost_peaks = 0;
+  for (const Segment& s : r.segments) {
+    for (const LinePeak& p : s.peaks) {
+      const int v = static_cast<int>(std::lround(p.v));
+      if (v >= top_line_row[p.u] - 12 && v < top_line_row[p.u] - 1 && shot.object_mask.at<uchar>(v, p.u) && shot.line_id.at<short>(v, p.u) < 0) {
+        ++ghost_peaks;
+        EXPECT_EQ(s.line_id, -1) << "a ghost peak at (" << p.u << ", " << p.v << ")";
+      }
+    }
+  }
+  EXPECT_GT(ghost_peaks, 30);
+  const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
+  const double ids = IdAccuracy(r, *scene, shot.rig);
+  std::printf("harsh pot before a grey wall, seed 5: %d ghost peaks, > 4 mm %.3f %%, ids %.2f %%\n", ghost_peaks,
+              100 * stats.fraction_over_threshold, 100 * ids);
+  EXPECT_GE(ids, 0.99);
+  EXPECT_LE(stats.fraction_over_threshold, 0.01);
+}
+
 TEST(Reconstruction, ABallBeforeALitWallAt1280KeepsItsIds) {
   // At 1280 px the realistic ball's lines run on at its limbs into the wall's as they do on
   // the clean ball at 640 px (labelling took the wall for the ball's own lines: 19 and 33 % of

@@ -81,6 +81,10 @@ struct LinePeak {
   // The shorter half-width at half maximum over the longer, about the sub-pixel centre:
   // 1 for a whole line, low for one cut by an occlusion edge or leaning on a neighbour.
   float symmetry = 1.f;
+  // Smoothed laser-channel level above the background under the peak (the lowest level within
+  // LineExtractionOptions::background_half_window_px rows; for a faint candidate, its lower
+  // dip), 0-255 scale: how far the line stands out, whatever the ambient light adds.
+  float prominence = 0.f;
   // A faint candidate that line tracking appended to a labelled segment (ExtendLabelledLines).
   bool tracked = false;
 };
