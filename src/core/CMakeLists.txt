@@ -17,6 +17,7 @@ lasersnap_library(core
     hole_fill.cc
     mesh_build.cc
     reconstruction.cc
+    texture_alignment.cc
     memory.cc
   DEPS opencv_core opencv_imgproc opencv_calib3d Eigen3::Eigen Threads::Threads
   PRIVATE_DEPS CGAL::CGAL)

@@ -23,6 +23,7 @@ void ReconstructionOptions::Check() const {
   if (max_working_width_px != 0 && (max_working_width_px < 640 || max_working_width_px > 12800)) {
     ThrowUsage("--working-width must be 640 to 12800 px, or 0 (the photos' own size)");
   }
+  alignment.Check();
   extraction.Check();
   segments.Check();
   labels.Check();
@@ -357,8 +358,9 @@ namespace {
 constexpr int kMaxWorkingWidthPx = 12800;
 }  // namespace
 
-void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr, const Rig& rig,
+void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& photo_texture_bgr, const Rig& rig,
                            const ReconstructionOptions& options, ProgressSink* progress) {
+  const cv::Mat texture_bgr = AlignedTexture(photo_texture_bgr, result.texture_alignment);
   if (result.working_scale == 1.0) {
     FinishFromLabels(result, texture_bgr, rig, options, progress, nullptr);
     return;
@@ -451,17 +453,25 @@ void ReconstructAtSize(ReconstructionResult& result, const cv::Mat& laser_bgr, c
 
 }  // namespace
 
-ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, const Rig& rig,
+ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& photo_texture_bgr, const Rig& rig,
                                  const ReconstructionOptions& requested, ProgressSink* progress) {
   requested.Check();
   if (!rig.raster) ThrowBadInput("rig has no 'raster' section; single-shot reconstruction needs the elevation angles");
   const cv::Size rig_size(rig.camera.image_width, rig.camera.image_height);
   if (laser_bgr.size() != rig_size) ThrowBadInput("laser photo size differs from the rig's image size");
-  if (!texture_bgr.empty() && texture_bgr.size() != rig_size) {
+  if (!photo_texture_bgr.empty() && photo_texture_bgr.size() != rig_size) {
     ThrowBadInput("texture photo size differs from the rig's image size");
   }
   ReconstructionResult result;
   result.photo_size = laser_bgr.size();
+  cv::Mat texture_bgr = photo_texture_bgr;
+  if (!texture_bgr.empty() && requested.alignment.enabled) {
+    StageTimer(result).Run("align texture", [&] {
+      result.texture_alignment = EstimateTextureShift(laser_bgr, photo_texture_bgr, requested.extraction.laser_channel,
+                                                      requested.alignment);
+      texture_bgr = AlignedTexture(photo_texture_bgr, result.texture_alignment);
+    });
+  }
   const cv::Size working = ShrunkToWidth(laser_bgr.size(), requested.max_working_width_px);
   if (working.width > kMaxWorkingWidthPx) {
     ThrowBadInput("the photos are " + std::to_string(working.width) + " px wide; reconstruction runs on photos up to " +
@@ -495,6 +505,11 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out << "  \"image_height\": " << photo.height << ",\n";
   out << "  \"working_width\": " << r.peaks.image_size.width << ",\n";
   out << "  \"working_height\": " << r.peaks.image_size.height << ",\n";
+  // The texture photo's shift against the laser photo (photo pixels; zero when the photos share
+  // too little to tell), its uncertainty, and whether the texture photo was moved by it.
+  out << "  \"texture_shift_px\": [" << r.texture_alignment.shift_px.x << ", " << r.texture_alignment.shift_px.y << "],\n";
+  out << "  \"texture_shift_uncertainty_px\": " << r.texture_alignment.disagreement_px << ",\n";
+  out << "  \"texture_aligned\": " << (r.texture_alignment.applied ? "true" : "false") << ",\n";
   out << "  \"threshold\": " << r.peaks.threshold_used << ",\n";
   out << "  \"peaks\": " << r.peaks.Count() << ",\n";
   // The share of peaks clipped in the photo (LinePeaks::num_clipped), and whether it is too many.

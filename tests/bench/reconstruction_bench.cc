@@ -74,6 +74,14 @@ void BM_Whole(benchmark::State& state) {
   state.counters["vertices"] = static_cast<double>(f.result.mesh.NumVertices());
 }
 
+// The whole without the texture photo's alignment (--no-align-texture): what it costs.
+void BM_WholeUnaligned(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  ReconstructionOptions options;
+  options.alignment.enabled = false;
+  for (auto _ : state) benchmark::DoNotOptimize(Reconstruct(f.laser, f.texture, f.rig, options));
+}
+
 // The whole with OpenCV's parallel loops run on the calling thread (the CGAL triangulation
 // still runs on its own thread): its cpu_ms is the work itself, and half of it the least the
 // whole can take on two cores.
@@ -85,6 +93,21 @@ void BM_WholeSerialLoops(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(Reconstruct(f.laser, f.texture, f.rig, ReconstructionOptions{}));
   state.counters["cpu_ms"] = 1e3 * (ProcessCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
   cv::setNumThreads(threads);
+}
+
+// The texture photo's shift (here none: the estimate and its checks, no warp).
+void BM_EstimateTextureShift(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(EstimateTextureShift(f.laser, f.texture, 2, TextureAlignmentOptions{}));
+}
+
+// Moving the texture photo by a fraction of a pixel, as an applied alignment does.
+void BM_AlignTexture(benchmark::State& state) {
+  const Fixture& f = Get(static_cast<int>(state.range(0)));
+  TextureAlignment shift;
+  shift.shift_px = {2.4, -1.7};
+  shift.measured = shift.applied = true;
+  for (auto _ : state) benchmark::DoNotOptimize(AlignedTexture(f.texture, shift));
 }
 
 void BM_ExtractLines(benchmark::State& state) {
@@ -148,7 +171,11 @@ BENCHMARK(BM_DecodeJpegPair) LASERSNAP_CAMERA_SIZE;
 BENCHMARK(BM_Whole) LASERSNAP_CAMERA_SIZE;
 BENCHMARK(BM_DecodeJpegPair) LASERSNAP_SIZES;
 BENCHMARK(BM_Whole) LASERSNAP_SIZES;
+BENCHMARK(BM_WholeUnaligned) LASERSNAP_SIZES;
 BENCHMARK(BM_WholeSerialLoops) LASERSNAP_SIZES;
+BENCHMARK(BM_EstimateTextureShift) LASERSNAP_SIZES;
+BENCHMARK(BM_EstimateTextureShift) LASERSNAP_CAMERA_SIZE;
+BENCHMARK(BM_AlignTexture) LASERSNAP_SIZES;
 BENCHMARK(BM_ExtractLines) LASERSNAP_SIZES;
 BENCHMARK(BM_Segments) LASERSNAP_SIZES;
 BENCHMARK(BM_Label) LASERSNAP_SIZES;

@@ -9,3 +9,4 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/reconstruction_test.cc)
   lasersnap_test(core reconstruction SRCS reconstruction_test.cc
                  DEPS lasersnap_core lasersnap_io lasersnap_sim TIMEOUT 900)
 endif()
+lasersnap_test(core texture_alignment SRCS texture_alignment_test.cc DEPS lasersnap_core lasersnap_sim)

@@ -944,10 +944,11 @@ TEST(Reconstruction, ReportHasEveryStage) {
   for (const char* key : {"\"peaks\"", "\"segments\"", "\"samples\"", "\"samples_removed\"", "\"vertices\"",
                           "\"triangles\"", "\"peaks_tracked\"", "\"extract lines\"", "\"label\"",
                           "\"track lines\"", "\"triangulate\"",
-                          "\"remove outliers\"", "\"fill holes\"", "\"mesh\"", "\"total\""}) {
+                          "\"remove outliers\"", "\"fill holes\"", "\"mesh\"", "\"total\"",
+                          "\"align texture\"", "\"texture_shift_px\"", "\"texture_aligned\": false"}) {
     EXPECT_NE(json.find(key), std::string::npos) << key;
   }
-  EXPECT_EQ(r.stage_ms.size(), 8u);
+  EXPECT_EQ(r.stage_ms.size(), 9u);
 }
 
 }  // namespace
@@ -1257,7 +1258,9 @@ TEST(Reconstruction, AConsumerCamerasPhotoIsReconstructedAtAWorkingSize) {
   EXPECT_EQ(r.peaks.image_size, cv::Size(2000, 1500));
   EXPECT_DOUBLE_EQ(r.working_scale, 0.5);
   EXPECT_EQ(r.mesh.texture_bgr.size(), cv::Size(4000, 3000));  // the full-size texture
-  EXPECT_EQ(r.stage_ms.front().first, "downscale");
+  ASSERT_GE(r.stage_ms.size(), 2u);
+  EXPECT_EQ(r.stage_ms[0].first, "align texture");  // on the full-size photos
+  EXPECT_EQ(r.stage_ms[1].first, "downscale");
   EXPECT_EQ(r.num_lines_found, 60);
   const auto stats = sim::EvaluatePointsAgainstScene(r.mesh.vertices_mm, *scene, 4.0);
   EXPECT_LE(stats.fraction_over_threshold, 0.002);

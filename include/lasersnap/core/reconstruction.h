@@ -544,7 +544,45 @@ Mesh BuildMeshFromTriangles(const std::vector<Sample3D>& samples, const std::vec
                             const Rig& rig, const cv::Mat& texture_bgr, const MeshOptions& options,
                             const std::vector<cv::Point2f>& unplaced_peaks = {});
 
-// ---------------------------------------------------------------- the whole
+// ---------------------------------------------------------------- texture alignment
+// Beyond the paper: one press takes the two photos a moment apart, and a hand-held camera moves
+// between them. The texture photo is moved onto the laser photo before anything reads it (the
+// albedo normalisation, the shadow and rim tests, the mesh's texture). Its shift is found by
+// phase correlation of the two channels the laser hardly lights, where the laser photo shows the
+// scene under the ambient light and the texture photo under the flash.
+struct TextureAlignmentOptions {
+  bool enabled = true;
+  // Below this phase correlation peak (0-1) the photos share too little structure to align on
+  // (a plain wall, a dark room): they are left as they are.
+  double min_response = 0.1;
+  double min_shift_px = 0.3;          // smaller shifts are left alone (photo pixels)
+  double max_shift_fraction = 0.05;   // of the photo's width: larger ones are not a shake
+  void Check() const;  // throws Error(kUsage) for nonsense values
+};
+
+struct TextureAlignment {
+  // Where the texture photo shows what the laser photo shows at a pixel: that pixel plus
+  // shift_px (photo pixels).
+  cv::Point2d shift_px;
+  double response = 0.0;  // the phase correlation's peak, 0-1
+  // How far the shifts of the photos' left, right, top and bottom halves lie from shift_px
+  // (photo pixels, the largest): the estimate's uncertainty. The shift is applied only when it
+  // is at least twice this and at least min_shift_px.
+  double disagreement_px = 0.0;
+  bool measured = false;  // the photos shared enough to tell; else everything here is zero
+  bool applied = false;   // the texture photo was moved by -shift_px
+};
+
+// The texture photo's shift against the laser photo (both CV_8UC3 BGR, one size); applied only
+// when the options accept it. Estimated on copies at most 320 px wide (area averaged): phase
+// correlation for the whole shift, Lucas-Kanade steps for its fraction; scaled up.
+TextureAlignment EstimateTextureShift(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, int laser_channel,
+                                      const TextureAlignmentOptions& options);
+// The texture photo moved onto the laser photo (bilinear, the edges replicated); the photo
+// itself (shared, not copied) when the alignment was not applied.
+cv::Mat AlignedTexture(const cv::Mat& texture_bgr, const TextureAlignment& alignment);
+
+// ---------------------------------------------------------------- the whole pipeline
 struct ReconstructionOptions {
   // Pixel-valued settings are given for a 640-pixel-wide photo (the paper's camera) and scaled
   // by width / 640 for larger photos, where lines, gaps and jumps are proportionally wider.
@@ -557,6 +595,7 @@ struct ReconstructionOptions {
   // coverage 81 %); at 2000 x 1500, none (0.00 %, 92.6 %) and in half the time. 0 = always
   // the photo's own size.
   int max_working_width_px = 2048;
+  TextureAlignmentOptions alignment;
   LineExtractionOptions extraction;
   SegmentOptions segments;
   LabelOptions labels;
@@ -586,6 +625,7 @@ struct ReconstructionResult {
   // photo's width and height (sx = working_scale; sy differs a little when a size does not divide).
   cv::Size photo_size;
   double working_scale = 1.0;
+  TextureAlignment texture_alignment;  // the texture photo's shift (Reconstruct's first step)
 };
 
 // The options with every pixel-valued setting multiplied by image_width / 640 (at least 1), and
@@ -598,7 +638,8 @@ ReconstructionResult Reconstruct(const cv::Mat& laser_bgr, const cv::Mat& textur
                                  const Rig& rig, const ReconstructionOptions& options,
                                  ProgressSink* progress = nullptr);
 
-// Later stages only, for the GUI's parameter panel: re-runs from triangulation on.
+// Later stages only, for the GUI's parameter panel: re-runs from triangulation on. texture_bgr
+// is the texture photo as given to Reconstruct: result.texture_alignment moves it again.
 void ReconstructFromLabels(ReconstructionResult& result, const cv::Mat& texture_bgr,
                            const Rig& rig, const ReconstructionOptions& options,
                            ProgressSink* progress = nullptr);
