@@ -33,6 +33,8 @@ int RunReconstruct(int argc, char** argv) {
       .Option("rig", "RIG.yml", "rig file with intrinsics and elevation angles", true)
       .Option("output", "MESH", "output mesh: .obj (+ .mtl + texture), .ply or .stl", true)
       .Flag("no-fill-holes", "do not interpolate gaps of the lines nor span lost lines with faces (keep real holes open)")
+      .Flag("no-align-texture", "use the texture photo as it is (default: moved onto the laser photo when the "
+            "camera shifted between the two shots)")
       .Flag("no-line-tracking", "do not follow labelled lines past their ends where they fade "
             "(at a limb or a grazing flank)")
       .Option("threshold", "N", "peak threshold in grey levels above the local background (0-255); "
@@ -61,6 +63,7 @@ int RunReconstruct(int argc, char** argv) {
   if (args.Has("threshold")) options.extraction.threshold = args.GetDouble("threshold");
   options.holes.enabled = !args.Has("no-fill-holes");
   options.tracking.enabled = !args.Has("no-line-tracking");
+  options.alignment.enabled = !args.Has("no-align-texture");
   options.holes.max_gap_px = args.GetDouble("max-gap");
   options.max_working_width_px = args.GetInt("working-width");
   options.triangulation.sample_step_px = args.Get("sample-step") == "auto" ? 0 : args.GetInt("sample-step");
@@ -121,6 +124,12 @@ int RunReconstruct(int argc, char** argv) {
     std::printf("reconstructed at %dx%d px (the photos are %dx%d; the mesh keeps the full-size texture)\n",
                 result.peaks.image_size.width, result.peaks.image_size.height, result.photo_size.width,
                 result.photo_size.height);
+  }
+  if (result.texture_alignment.applied) {
+    std::printf("the texture photo was moved by (%.2f, %.2f) px onto the laser photo (the camera shifted "
+                "between the shots; uncertain to %.2f px)\n",
+                -result.texture_alignment.shift_px.x, -result.texture_alignment.shift_px.y,
+                result.texture_alignment.disagreement_px);
   }
   if (result.labelling.loses_lines) {
     // Labelling step 9 dropped what it could not label with confidence: say why the mesh has holes.

@@ -77,6 +77,8 @@ void GuiSettings::LoadOptions(ReconstructionOptions& options) const {
   options.holes.enabled = settings_.value(QStringLiteral("params/fill_holes"), defaults.holes.enabled).toBool();
   options.tracking.enabled =
       settings_.value(QStringLiteral("params/track_lines"), defaults.tracking.enabled).toBool();
+  options.alignment.enabled =
+      settings_.value(QStringLiteral("params/align_texture"), defaults.alignment.enabled).toBool();
   options.triangulation.sample_step_px =
       settings_.value(QStringLiteral("params/sampling_step"), defaults.triangulation.sample_step_px).toInt();
   // A corrupt settings file must not make the studio unusable.
@@ -96,6 +98,7 @@ void GuiSettings::SaveOptions(const ReconstructionOptions& options) {
   }
   settings_.setValue(QStringLiteral("params/fill_holes"), options.holes.enabled);
   settings_.setValue(QStringLiteral("params/track_lines"), options.tracking.enabled);
+  settings_.setValue(QStringLiteral("params/align_texture"), options.alignment.enabled);
   settings_.setValue(QStringLiteral("params/sampling_step"), options.triangulation.sample_step_px);
 }
 

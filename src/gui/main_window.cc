@@ -869,6 +869,13 @@ void MainWindow::UpdateSummary() {
                 .arg(r.photo_size.width)
                 .arg(r.photo_size.height);
   }
+  if (r.texture_alignment.applied) {
+    html += tr("<p>The texture photo was moved by (%1, %2) px onto the laser photo: the camera shifted "
+               "between the shots (uncertain to %3 px).</p>")
+                .arg(-r.texture_alignment.shift_px.x, 0, 'f', 2)
+                .arg(-r.texture_alignment.shift_px.y, 0, 'f', 2)
+                .arg(r.texture_alignment.disagreement_px, 0, 'f', 2);
+  }
   if (r.labelling.loses_lines) {
     // Labelling step 9 dropped what it could not label with confidence: say why the mesh has
     // holes, above the timings, where it is seen.

@@ -62,6 +62,13 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
   track_lines_->setToolTip(tr("Trace each labelled line past its ends in the unsmoothed photo, where it "
                               "fades and crowds at a limb or a grazing flank (ids unchanged)"));
   sf->addRow(track_lines_);
+  align_texture_ = new QCheckBox(tr("Align the texture photo"), surface);
+  align_texture_->setObjectName(QStringLiteral("alignTexture"));
+  align_texture_->setChecked(true);
+  align_texture_->setToolTip(tr("Move the texture photo onto the laser photo when the camera shifted "
+                                "between the two shots (measured on the scene's edges; left as it is "
+                                "when the shift is too small or too uncertain)"));
+  sf->addRow(align_texture_);
   sampling_step_ = new QSpinBox(surface);
   sampling_step_->setObjectName(QStringLiteral("samplingStep"));
   sampling_step_->setRange(0, 100);
@@ -107,6 +114,8 @@ ParametersPanel::ParametersPanel(QWidget* parent) : QWidget(parent) {
           [changed](bool) { changed(JobKind::kFromLabels); });
   // Tracking extends the labelled segments themselves: the run starts over.
   connect(track_lines_, &QCheckBox::toggled, this, [changed](bool) { changed(JobKind::kFull); });
+  // The texture photo feeds the line extraction's albedo test: the run starts over.
+  connect(align_texture_, &QCheckBox::toggled, this, [changed](bool) { changed(JobKind::kFull); });
   connect(sampling_step_, qOverload<int>(&QSpinBox::valueChanged), this,
           [changed](int) { changed(JobKind::kFromLabels); });
   connect(reconstruct_, &QPushButton::clicked, this, &ParametersPanel::reconstructRequested);
@@ -121,6 +130,7 @@ void ParametersPanel::ApplyTo(ReconstructionOptions& options) const {
   }
   options.holes.enabled = fill_holes_->isChecked();
   options.tracking.enabled = track_lines_->isChecked();
+  options.alignment.enabled = align_texture_->isChecked();
   options.triangulation.sample_step_px = sampling_step_->value();
 }
 
@@ -133,6 +143,7 @@ void ParametersPanel::SetFrom(const ReconstructionOptions& options) {
   threshold_->setEnabled(!auto_threshold_->isChecked());
   fill_holes_->setChecked(options.holes.enabled);
   track_lines_->setChecked(options.tracking.enabled);
+  align_texture_->setChecked(options.alignment.enabled);
   sampling_step_->setValue(options.triangulation.sample_step_px);
   updating_ = false;
 }

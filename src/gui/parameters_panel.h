@@ -40,6 +40,7 @@ class ParametersPanel : public QWidget {
   QComboBox* channel_box() const { return channel_; }
   QCheckBox* fill_holes_box() const { return fill_holes_; }
   QCheckBox* track_lines_box() const { return track_lines_; }
+  QCheckBox* align_texture_box() const { return align_texture_; }
   QSpinBox* sampling_step_box() const { return sampling_step_; }
   QPushButton* reconstruct_button() const { return reconstruct_; }
   QLabel* summary_label() const { return summary_; }
@@ -56,6 +57,7 @@ class ParametersPanel : public QWidget {
   QLabel* threshold_used_ = nullptr;
   QCheckBox* fill_holes_ = nullptr;
   QCheckBox* track_lines_ = nullptr;
+  QCheckBox* align_texture_ = nullptr;
   QSpinBox* sampling_step_ = nullptr;
   QCheckBox* auto_update_ = nullptr;
   QPushButton* reconstruct_ = nullptr;

@@ -136,6 +136,32 @@ TEST_F(ReconstructCli, NoLineTrackingTracksNothing) {
   EXPECT_LT(ReadPly(dir_->path() / "untracked.ply").NumVertices(), ReadPly(dir_->path() / "tracked.ply").NumVertices());
 }
 
+TEST_F(ReconstructCli, MovesAShiftedTexturePhotoBackAndSaysSo) {
+  // The texture photo as a camera that moved 4 px right and 3 px down between the shots saw it.
+  const cv::Mat texture = cv::imread((dir_->path() / "texture.png").string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(texture.empty());
+  cv::Mat shifted;
+  cv::copyMakeBorder(texture, shifted, 3, 0, 4, 0, cv::BORDER_REPLICATE);
+  ASSERT_TRUE(cv::imwrite((dir_->path() / "shifted_texture.png").string(), shifted(cv::Rect(0, 0, texture.cols, texture.rows))));
+  const std::string in = "--laser " + P("laser.png") + " --texture " + P("shifted_texture.png") + " --rig " + P("rig.yml");
+  const auto r = RunLasersnap("reconstruct " + in + " --output " + P("shaken.ply") + " --json-report " + P("shaken.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("the texture photo was moved by (-"), std::string::npos) << r.out;
+  const std::string json = test::ReadWholeFile(dir_->path() / "shaken.json");
+  EXPECT_NE(json.find("\"texture_aligned\": true"), std::string::npos) << json;
+  const size_t at = json.find("\"texture_shift_px\": [");
+  ASSERT_NE(at, std::string::npos) << json;
+  EXPECT_NEAR(std::stod(json.substr(at + 21)), 4.0, 0.15) << json;
+  // --no-align-texture takes it as it is; the unshifted pair is not moved.
+  const auto raw = RunLasersnap("reconstruct " + in + " --no-align-texture --output " + P("raw.ply") +
+                                " --json-report " + P("raw.json"));
+  ASSERT_EQ(raw.exit_code, 0) << raw.err;
+  EXPECT_EQ(raw.out.find("texture photo was moved"), std::string::npos) << raw.out;
+  EXPECT_NE(test::ReadWholeFile(dir_->path() / "raw.json").find("\"texture_aligned\": false"), std::string::npos);
+  const auto still = RunLasersnap("reconstruct " + Inputs() + " --output " + P("still.ply"));
+  EXPECT_EQ(still.out.find("texture photo was moved"), std::string::npos) << still.out;
+}
+
 TEST_F(ReconstructCli, UsageErrorsExitTwo) {
   EXPECT_EQ(RunLasersnap("reconstruct --laser x.png").exit_code, 2);
   EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.xyz")).exit_code, 2);

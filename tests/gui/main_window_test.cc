@@ -621,6 +621,46 @@ class MainWindowTest : public QObject {
     WaitForJob(window_.get(), spy);
   }
 
+  void movesAShiftedTexturePhotoOntoTheLaserPhoto() {
+    // A hand-held pair: the camera turned between the shots, and the texture photo sees the
+    // head 4 px further right and 3 px lower (the principal point moved by that much).
+    sim::ImagingOptions imaging = sim::RealisticImaging();
+    imaging.supersample = 2;
+    const auto head = sim::MakeScene("head");
+    const fs::path shaken = scratch_ / "shaken";
+    sim::WriteRasterShot(sim::RenderRasterShot(*head, rig_, imaging), shaken);
+    Rig moved = rig_;
+    moved.camera.camera_matrix(0, 2) += 4;
+    moved.camera.camera_matrix(1, 2) += 3;
+    imaging.seed += 1000;
+    WriteImageAtomically(sim::RenderRasterShot(*head, moved, imaging).texture_bgr, shaken / "texture.png");
+    QSignalSpy spy(window_.get(), &MainWindow::jobFinished);
+    QVERIFY(window_->OpenFolder(QString::fromStdString(shaken.string())));
+    JobOutcome outcome = WaitForJob(window_.get(), spy);
+    QVERIFY2(outcome.error.isEmpty(), qPrintable(outcome.error));
+    QVERIFY(outcome.result && outcome.result->texture_alignment.applied);
+    QVERIFY(std::abs(outcome.result->texture_alignment.shift_px.x - 4) < 0.2);
+    QVERIFY(std::abs(outcome.result->texture_alignment.shift_px.y - 3) < 0.2);
+    const QString summary = window_->parameters()->summary_label()->text();
+    QVERIFY2(summary.contains(QStringLiteral("The texture photo was moved by (-")), qPrintable(summary));
+    // Unticked, the photo is taken as it is, and the whole run starts over.
+    ParametersPanel* panel = window_->parameters();
+    QVERIFY(panel->align_texture_box()->isChecked());
+    panel->align_texture_box()->setChecked(false);
+    outcome = WaitForJob(window_.get(), spy);
+    QCOMPARE(outcome.kind, JobKind::kFull);
+    QVERIFY(!window_->result()->texture_alignment.applied);
+    QVERIFY(!panel->summary_label()->text().contains(QStringLiteral("texture photo was moved")));
+    panel->align_texture_box()->setChecked(true);
+    outcome = WaitForJob(window_.get(), spy);
+    QVERIFY(window_->result()->texture_alignment.applied);
+    spy.clear();
+    QVERIFY(window_->OpenFolder(QString::fromStdString(pair_dir_.string())));
+    outcome = WaitForJob(window_.get(), spy);
+    // The still pair is not moved.
+    QVERIFY(!window_->result()->texture_alignment.applied);
+  }
+
   void captureDockTakesAndOpensAPair() {
     // The simulated camera + raster controller of hw/capture.h, wired by their flash signal.
     CapturePanel* panel = window_->capture_panel();
