@@ -1,4 +1,5 @@
 // lasersnap reconstruct: laser photo + texture photo + rig -> textured mesh (SPEC section 4).
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -130,6 +131,13 @@ int RunReconstruct(int argc, char** argv) {
                 "between the shots; uncertain to %.2f px)\n",
                 -result.texture_alignment.shift_px.x, -result.texture_alignment.shift_px.y,
                 result.texture_alignment.disagreement_px);
+  }
+  const TextureAlignment& shift = result.texture_alignment;
+  if (shift.measured && !shift.applied && std::hypot(shift.shift_px.x, shift.shift_px.y) >= options.alignment.min_shift_px) {
+    std::printf("the texture photo seems shifted by (%.2f, %.2f) px against the laser photo, but the photos' "
+                "halves disagree by %.2f px: left as it is (its texture may sit off the geometry; "
+                "a tripod keeps the two shots together)\n",
+                shift.shift_px.x, shift.shift_px.y, shift.disagreement_px);
   }
   if (result.labelling.loses_lines) {
     // Labelling step 9 dropped what it could not label with confidence: say why the mesh has holes.

@@ -27,6 +27,7 @@
 #include <QVBoxLayout>
 
 #include <algorithm>
+#include <cmath>
 #include <exception>
 
 #include "calibration_wizard.h"
@@ -874,6 +875,14 @@ void MainWindow::UpdateSummary() {
                "between the shots (uncertain to %3 px).</p>")
                 .arg(-r.texture_alignment.shift_px.x, 0, 'f', 2)
                 .arg(-r.texture_alignment.shift_px.y, 0, 'f', 2)
+                .arg(r.texture_alignment.disagreement_px, 0, 'f', 2);
+  }
+  if (r.texture_alignment.measured && !r.texture_alignment.applied &&
+      std::hypot(r.texture_alignment.shift_px.x, r.texture_alignment.shift_px.y) >= options_.alignment.min_shift_px) {
+    html += tr("<p>The texture photo seems shifted by (%1, %2) px against the laser photo, but the photos' "
+               "halves disagree by %3 px: it was left as it is, and its texture may sit off the geometry.</p>")
+                .arg(r.texture_alignment.shift_px.x, 0, 'f', 2)
+                .arg(r.texture_alignment.shift_px.y, 0, 'f', 2)
                 .arg(r.texture_alignment.disagreement_px, 0, 'f', 2);
   }
   if (r.labelling.loses_lines) {

@@ -162,6 +162,27 @@ TEST_F(ReconstructCli, MovesAShiftedTexturePhotoBackAndSaysSo) {
   EXPECT_EQ(still.out.find("texture photo was moved"), std::string::npos) << still.out;
 }
 
+TEST_F(ReconstructCli, SaysWhenAShiftIsTooUncertainToApply) {
+  // The pot before a lit wall as grey as it under the ambient light, the camera moved (1.4, -0.6)
+  // px between the shots: the estimate's halves disagree by more than half the shift.
+  sim::ImagingOptions imaging = sim::RealisticImaging();
+  imaging.supersample = 2;
+  const auto pot = sim::MakeScene("pot", 0.3);
+  const fs::path folder = dir_->path() / "uncertain";
+  sim::WriteRasterShot(sim::RenderRasterShot(*pot, MakePrototypeRig(), imaging), folder, ".png", false);
+  Rig moved = MakePrototypeRig();
+  moved.camera.camera_matrix(0, 2) += 1.4;
+  moved.camera.camera_matrix(1, 2) -= 0.6;
+  imaging.seed += 1000;
+  ASSERT_TRUE(cv::imwrite((folder / "texture.png").string(), sim::RenderRasterShot(*pot, moved, imaging).texture_bgr));
+  const std::string in = "--laser " + test::ShellQuote(folder / "laser.png") + " --texture " +
+                         test::ShellQuote(folder / "texture.png") + " --rig " + test::ShellQuote(folder / "rig.yml");
+  const auto r = RunLasersnap("reconstruct " + in + " --output " + test::ShellQuote(folder / "mesh.ply"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("the texture photo seems shifted by"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("texture photo was moved"), std::string::npos) << r.out;
+}
+
 TEST_F(ReconstructCli, UsageErrorsExitTwo) {
   EXPECT_EQ(RunLasersnap("reconstruct --laser x.png").exit_code, 2);
   EXPECT_EQ(RunLasersnap("reconstruct " + Inputs() + " --output " + P("m.xyz")).exit_code, 2);
