@@ -4,9 +4,11 @@
 // every point projects that much further, with its own noise.
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "lasersnap/core/error.h"
@@ -121,6 +123,38 @@ TEST(TextureAlignment, OptionsAreChecked) {
   EXPECT_FALSE(EstimateTextureShift(photo, photo, 2, o).measured);
   // Photos of different sizes or types are not compared.
   EXPECT_FALSE(EstimateTextureShift(photo, cv::Mat(32, 64, CV_8UC3), 2, {}).measured);
+}
+
+// Real photos: a FabScanPi's frames of a bust in a dark room (../shared/data/fabscanpi, levels
+// of 1-6 grey in the channels the laser leaves), real sensor noise and JPEG. Frames 000 and 001
+// show the same turntable position, 010 and 011 positions 3.6 degrees apart (the bust turned:
+// no shift of the whole photo fits it).
+cv::Mat FabscanFrame(int index) {
+  char name[64];
+  std::snprintf(name, sizeof name, "20210213-230202_%03d.jpg", index);
+  const std::filesystem::path path = std::filesystem::path(LASERSNAP_SHARED_DATA_DIR) / "fabscanpi" / "1_1" / name;
+  cv::Mat frame = cv::imread(path.string(), cv::IMREAD_COLOR), upright;
+  if (!frame.empty()) cv::rotate(frame, upright, cv::ROTATE_90_CLOCKWISE);
+  return upright;
+}
+
+TEST(TextureAlignment, RealPhotosOfOneSceneAreLeftAloneAndAMovedOneIsFound) {
+  const cv::Mat a = FabscanFrame(0), same = FabscanFrame(1), turned0 = FabscanFrame(10), turned1 = FabscanFrame(11);
+  if (a.empty() || same.empty() || turned0.empty() || turned1.empty()) GTEST_SKIP() << "../shared/data/fabscanpi missing";
+  // Measured: 0.24 px, halves within 0.52 px.
+  const TextureAlignment still = EstimateTextureShift(a, same, 2, {});
+  EXPECT_FALSE(still.applied);
+  EXPECT_LT(std::hypot(still.shift_px.x, still.shift_px.y), 0.5);
+  // Measured: the halves disagree by 10.5 px.
+  const TextureAlignment turned = EstimateTextureShift(turned0, turned1, 2, {});
+  EXPECT_FALSE(turned.applied);
+  // The frame moved by whole pixels (7, -5): measured within 0.06 px.
+  cv::Mat moved;
+  const cv::Mat by = (cv::Mat_<double>(2, 3) << 1, 0, 7, 0, 1, -5);
+  cv::warpAffine(a, moved, by, a.size(), cv::INTER_NEAREST, cv::BORDER_REPLICATE);
+  const TextureAlignment found = EstimateTextureShift(a, moved, 2, {});
+  EXPECT_TRUE(found.applied);
+  EXPECT_LT(std::hypot(found.shift_px.x - 7, found.shift_px.y + 5), 0.15);
 }
 
 // Any pair of photos of one size gives an answer, and a finite one: small, odd-sized, flat,
