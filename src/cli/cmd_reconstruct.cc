@@ -17,6 +17,12 @@
 namespace lasersnap::cli {
 
 namespace {
+std::string FormatFixed(double value, int decimals) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.*f", decimals, value);
+  return text;
+}
+
 int ParseChannel(const std::string& name) {
   if (name == "red") return 2;
   if (name == "green") return 1;
@@ -127,9 +133,14 @@ int RunReconstruct(int argc, char** argv) {
                 result.photo_size.height);
   }
   if (result.texture_alignment.applied) {
-    std::printf("the texture photo was moved by (%.2f, %.2f) px onto the laser photo (the camera shifted "
+    // Moved back: by minus the shift and the turn; y points down, so a positive turn is clockwise.
+    const double back_deg = -result.texture_alignment.turn_deg;
+    const std::string turn = back_deg != 0.0 ? " and turned " + FormatFixed(std::abs(back_deg), 3) + " degrees " +
+                                                   (back_deg > 0 ? "clockwise" : "counter-clockwise")
+                                             : "";
+    std::printf("the texture photo was moved by (%.2f, %.2f) px%s onto the laser photo (the camera moved "
                 "between the shots; uncertain to %.2f px)\n",
-                -result.texture_alignment.shift_px.x, -result.texture_alignment.shift_px.y,
+                -result.texture_alignment.shift_px.x, -result.texture_alignment.shift_px.y, turn.c_str(),
                 result.texture_alignment.disagreement_px);
   }
   const TextureAlignment& shift = result.texture_alignment;

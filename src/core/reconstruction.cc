@@ -505,9 +505,10 @@ std::string ReconstructionReportJson(const ReconstructionResult& r) {
   out << "  \"image_height\": " << photo.height << ",\n";
   out << "  \"working_width\": " << r.peaks.image_size.width << ",\n";
   out << "  \"working_height\": " << r.peaks.image_size.height << ",\n";
-  // The texture photo's shift against the laser photo (photo pixels; zero when the photos share
-  // too little to tell), its uncertainty, and whether the texture photo was moved by it.
+  // The texture photo's shift and turn against the laser photo (photo pixels, degrees; zero
+  // when the photos share too little to tell), its uncertainty, and whether it was moved back.
   out << "  \"texture_shift_px\": [" << r.texture_alignment.shift_px.x << ", " << r.texture_alignment.shift_px.y << "],\n";
+  out << "  \"texture_turn_deg\": " << r.texture_alignment.turn_deg << ",\n";
   out << "  \"texture_shift_uncertainty_px\": " << r.texture_alignment.disagreement_px << ",\n";
   out << "  \"texture_aligned\": " << (r.texture_alignment.applied ? "true" : "false") << ",\n";
   out << "  \"threshold\": " << r.peaks.threshold_used << ",\n";

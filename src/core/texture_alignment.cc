@@ -25,7 +25,13 @@ constexpr double kFineSigmaPx = 1.0;  // the band-pass's fine end (pixels at kWi
 constexpr int kLineOpeningPx = 7;  // at 640 px
 constexpr double kLogOffset = 4.0;  // grey levels: the velvet's noise stays noise in the logarithm
 constexpr int kHalvesRowStep = 2;  // the halves' shifts measure the estimate's spread: every 2nd row will do
-constexpr int kRefineIterations = 10;
+constexpr double kMaxTurnRad = 3.0 * M_PI / 180;  // more is not a shake
+constexpr double kTryTurnPx = 0.5;     // halves' disagreement (photo pixels) from which a turn is fitted
+constexpr double kTurnExplains = 0.4;  // share of the halves' disagreement a kept turn takes away
+// Gauss-Newton steps at most: the shift converges in 3-6; the turn, whose derivative from a's
+// gradient alone is rougher, by about a third per step (40 took a pot's 1-degree turn from
+// 0.938 to 0.989 degrees, where 10 stopped).
+constexpr int kShiftIterations = 10, kTurnIterations = 40;
 constexpr double kRefineStopPx = 0.005;  // at kWidthPx
 // A shift is applied when it is at least this many times the halves' disagreement. Measured at
 // 640 px (3 presets, 4 seeds, backdrops of albedo 0.015-0.6, shifts 0 and (1.4, -0.6)): with 2,
@@ -128,43 +134,83 @@ cv::Point2d PhaseCorrelate(const cv::Mat& a, const cv::Mat& b, double* response)
   return shift;
 }
 
-// The sums of one Gauss-Newton step that depend on the shift: of a, b moved by -shift
-// (m(x) = b(x + shift), bilinear) and a's gradient (gx, gy), over every row_step-th row of
-// region, in one pass. One shift for every pixel means one set of four weights, exact, where
-// cv::warpAffine rounds the fraction to 1/32 px (and the steps then hop between two such
-// positions). region must keep floor(shift) and one more pixel inside b (Covers).
+// Where a's pixel x is in b: R(angle) (x - centre) + centre + shift. Most shakes move the whole
+// photo (a turn about a horizontal or vertical axis); a turn about the lens's axis turns it too.
+struct Motion {
+  cv::Point2d shift;
+  double angle = 0.0;  // radians, y down: positive turns x towards y
+};
+
+// The sums of one Gauss-Newton step that depend on the motion: of a, b moved back (m(x) = b at
+// x's place, bilinear) and the three derivatives of a along the motion's parameters (gx, gy and
+// gx * -(y - cy) + gy * (x - cx) for the angle), over every row_step-th row of region, in one
+// pass. Without a turn every pixel has the same four weights: exact sums of shifted rows,
+// where cv::warpAffine rounds the fraction to 1/32 px (and the steps then hop between two such
+// positions). region must keep the motion one pixel inside b (Covers).
 struct MatchSums {
-  double am = 0, mm = 0, gxm = 0, gym = 0;
+  double am = 0, mm = 0, jm[3] = {0, 0, 0};
 };
 constexpr int kLanes = 8;
 MatchSums SumsAt(const cv::Mat& a, const cv::Mat& gx, const cv::Mat& gy, const cv::Mat& b, const cv::Rect& region,
-                 int row_step, cv::Point2d shift) {
-  const int ix = static_cast<int>(std::floor(shift.x)), iy = static_cast<int>(std::floor(shift.y));
-  const float fx = static_cast<float>(shift.x - ix), fy = static_cast<float>(shift.y - iy);
-  const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+                 int row_step, const Motion& motion, cv::Point2d centre) {
   MatchSums sums;
+  if (motion.angle == 0.0) {
+    const cv::Point2d shift = motion.shift;
+    const int ix = static_cast<int>(std::floor(shift.x)), iy = static_cast<int>(std::floor(shift.y));
+    const float fx = static_cast<float>(shift.x - ix), fy = static_cast<float>(shift.y - iy);
+    const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+    for (int r = region.y; r < region.y + region.height; r += row_step) {
+      const float* ar = a.ptr<float>(r) + region.x;
+      const float* xr = gx.ptr<float>(r) + region.x;
+      const float* yr = gy.ptr<float>(r) + region.x;
+      const float* b0 = b.ptr<float>(r + iy) + region.x + ix;
+      const float* b1 = b.ptr<float>(r + iy + 1) + region.x + ix;
+      // A row's sums in kLanes partial sums each (float is exact enough over a row), which the
+      // compiler turns into vector instructions; one running sum would keep it to one lane.
+      float am[kLanes] = {}, mm[kLanes] = {}, gxm[kLanes] = {}, gym[kLanes] = {}, gymk[kLanes] = {};
+      int c = 0;
+      for (; c + kLanes <= region.width; c += kLanes) {
+        for (int l = 0; l < kLanes; ++l) {
+          const int k = c + l;
+          const float m = w00 * b0[k] + w10 * b0[k + 1] + w01 * b1[k] + w11 * b1[k + 1];
+          am[l] += ar[k] * m, mm[l] += m * m, gxm[l] += xr[k] * m, gym[l] += yr[k] * m;
+          gymk[l] += yr[k] * m * static_cast<float>(k);  // the angle's gy (x - cx), x = region.x + k
+        }
+      }
+      for (; c < region.width; ++c) {
+        const float m = w00 * b0[c] + w10 * b0[c + 1] + w01 * b1[c] + w11 * b1[c + 1];
+        am[0] += ar[c] * m, mm[0] += m * m, gxm[0] += xr[c] * m, gym[0] += yr[c] * m;
+        gymk[0] += yr[c] * m * static_cast<float>(c);
+      }
+      const double dy = r - centre.y, dx0 = region.x - centre.x;
+      for (int l = 0; l < kLanes; ++l) {
+        sums.am += am[l], sums.mm += mm[l], sums.jm[0] += gxm[l], sums.jm[1] += gym[l];
+        sums.jm[2] += -dy * gxm[l] + dx0 * gym[l] + gymk[l];
+      }
+    }
+    return sums;
+  }
+  const float cs = static_cast<float>(std::cos(motion.angle)), sn = static_cast<float>(std::sin(motion.angle));
   for (int r = region.y; r < region.y + region.height; r += row_step) {
     const float* ar = a.ptr<float>(r) + region.x;
     const float* xr = gx.ptr<float>(r) + region.x;
     const float* yr = gy.ptr<float>(r) + region.x;
-    const float* b0 = b.ptr<float>(r + iy) + region.x + ix;
-    const float* b1 = b.ptr<float>(r + iy + 1) + region.x + ix;
-    // A row's sums in kLanes partial sums each (float is exact enough over a row), which the
-    // compiler turns into vector instructions; one running sum would keep it to one lane.
-    float am[kLanes] = {}, mm[kLanes] = {}, gxm[kLanes] = {}, gym[kLanes] = {};
-    int c = 0;
-    for (; c + kLanes <= region.width; c += kLanes) {
-      for (int l = 0; l < kLanes; ++l) {
-        const int k = c + l;
-        const float m = w00 * b0[k] + w10 * b0[k + 1] + w01 * b1[k] + w11 * b1[k + 1];
-        am[l] += ar[k] * m, mm[l] += m * m, gxm[l] += xr[k] * m, gym[l] += yr[k] * m;
-      }
+    const float dy = static_cast<float>(r - centre.y), dx0 = static_cast<float>(region.x - centre.x);
+    // The place of the row's first pixel in b, and its step along the row.
+    const float px0 = cs * dx0 - sn * dy + static_cast<float>(centre.x + motion.shift.x);
+    const float py0 = sn * dx0 + cs * dy + static_cast<float>(centre.y + motion.shift.y);
+    float am = 0, mm = 0, gxm = 0, gym = 0, gtm = 0;
+    for (int c = 0; c < region.width; ++c) {
+      const float px = px0 + static_cast<float>(c) * cs, py = py0 + static_cast<float>(c) * sn;
+      const int ix = static_cast<int>(px), iy = static_cast<int>(py);  // >= 0 (Covers): truncation is floor
+      const float fx = px - static_cast<float>(ix), fy = py - static_cast<float>(iy);
+      const float* b0 = b.ptr<float>(iy) + ix;
+      const float* b1 = b.ptr<float>(iy + 1) + ix;
+      const float m = (1 - fy) * ((1 - fx) * b0[0] + fx * b0[1]) + fy * ((1 - fx) * b1[0] + fx * b1[1]);
+      am += ar[c] * m, mm += m * m, gxm += xr[c] * m, gym += yr[c] * m;
+      gtm += (-dy * xr[c] + (dx0 + static_cast<float>(c)) * yr[c]) * m;
     }
-    for (; c < region.width; ++c) {
-      const float m = w00 * b0[c] + w10 * b0[c + 1] + w01 * b1[c] + w11 * b1[c + 1];
-      am[0] += ar[c] * m, mm[0] += m * m, gxm[0] += xr[c] * m, gym[0] += yr[c] * m;
-    }
-    for (int l = 0; l < kLanes; ++l) sums.am += am[l], sums.mm += mm[l], sums.gxm += gxm[l], sums.gym += gym[l];
+    sums.am += am, sums.mm += mm, sums.jm[0] += gxm, sums.jm[1] += gym, sums.jm[2] += gtm;
   }
   return sums;
 }
@@ -193,48 +239,82 @@ void CentralDifferences(const cv::Mat& a, cv::Mat& gx, cv::Mat& gy) {
   }
 }
 
-// Whether SumsAt(..., region, shift) reads only pixels of b.
-bool Covers(cv::Size size, const cv::Rect& region, cv::Point2d shift) {
-  const int ix = static_cast<int>(std::floor(shift.x)), iy = static_cast<int>(std::floor(shift.y));
-  return region.x + ix >= 0 && region.y + iy >= 0 && region.x + region.width + ix + 1 <= size.width &&
-         region.y + region.height + iy + 1 <= size.height;
+// Whether SumsAt(..., region, motion) reads only pixels of b: the region's corners moved.
+bool Covers(cv::Size size, const cv::Rect& region, const Motion& motion, cv::Point2d centre) {
+  const double cs = std::cos(motion.angle), sn = std::sin(motion.angle);
+  for (const cv::Point2d corner : {cv::Point2d(region.x, region.y), cv::Point2d(region.x + region.width - 1, region.y),
+                                   cv::Point2d(region.x, region.y + region.height - 1),
+                                   cv::Point2d(region.x + region.width - 1, region.y + region.height - 1)}) {
+    const cv::Point2d d = corner - centre;
+    const double px = cs * d.x - sn * d.y + centre.x + motion.shift.x, py = sn * d.x + cs * d.y + centre.y + motion.shift.y;
+    if (!(px >= 0 && py >= 0 && px < size.width - 2 && py < size.height - 2)) return false;
+  }
+  return true;
 }
 
 // The phase correlation's centroid pulls a fractional shift towards the whole pixel (by up to a
 // fifth of a pixel here, 0.4 px at 640). Lucas and Kanade's (1981) Gauss-Newton steps on the
-// band-passed images finish it: the step d solves H d = sum grad a (a - g b(x + shift)) over
-// region, H the sum of grad a grad a^T there, g the gain that best matches b to a (the flash
-// lights the scene brighter than the ambient light does). False when the region has no
-// gradient in some direction or the shift leaves it no margin.
-bool RefineShift(const cv::Mat& a, const cv::Mat& b, const cv::Mat& gx, const cv::Mat& gy, const cv::Rect& region,
-                 int row_step, cv::Point2d& shift) {
-  // H and sum grad a * a: they do not depend on the shift.
-  double hxx = 0, hxy = 0, hyy = 0, gxa = 0, gya = 0;
+// band-passed images finish it: the step d solves H d = sum J (a - g m) over region, J the
+// derivatives of a along the motion's parameters (the shift's two, and the angle's when
+// with_angle), H the sum of J J^T, g the gain that best matches b to a (the flash lights the
+// scene brighter than the ambient light does). False when the region has no gradient in some
+// direction or the motion leaves it no margin.
+bool RefineMotion(const cv::Mat& a, const cv::Mat& b, const cv::Mat& gx, const cv::Mat& gy, const cv::Rect& region,
+                  int row_step, bool with_angle, cv::Point2d centre, Motion& motion) {
+  // H and sum J a: they do not depend on the motion.
+  cv::Matx33d h = cv::Matx33d::zeros();
+  cv::Vec3d ja(0, 0, 0);
   for (int r = region.y; r < region.y + region.height; r += row_step) {
     const float* ar = a.ptr<float>(r) + region.x;
     const float* xr = gx.ptr<float>(r) + region.x;
     const float* yr = gy.ptr<float>(r) + region.x;
-    float sxx = 0, sxy = 0, syy = 0, sxa = 0, sya = 0;
+    const double dy = r - centre.y, dx0 = region.x - centre.x;
+    double sxx = 0, sxy = 0, syy = 0, sxa = 0, sya = 0, stx = 0, sty = 0, stt = 0, sta = 0;
     for (int c = 0; c < region.width; ++c) {
-      sxx += xr[c] * xr[c], sxy += xr[c] * yr[c], syy += yr[c] * yr[c];
-      sxa += xr[c] * ar[c], sya += yr[c] * ar[c];
+      const double x = xr[c], y = yr[c], t = -dy * x + (dx0 + c) * y;
+      sxx += x * x, sxy += x * y, syy += y * y, sxa += x * ar[c], sya += y * ar[c];
+      stx += t * x, sty += t * y, stt += t * t, sta += t * ar[c];
     }
-    hxx += sxx, hxy += sxy, hyy += syy, gxa += sxa, gya += sya;
+    h(0, 0) += sxx, h(0, 1) += sxy, h(1, 1) += syy, h(0, 2) += stx, h(1, 2) += sty, h(2, 2) += stt;
+    ja[0] += sxa, ja[1] += sya, ja[2] += sta;
   }
-  const double det = hxx * hyy - hxy * hxy;
-  if (!(det > 1e-9 * (hxx + hyy) * (hxx + hyy))) return false;
-  for (int it = 0; it < kRefineIterations; ++it) {
-    if (!Covers(a.size(), region, shift)) return false;
-    const MatchSums m = SumsAt(a, gx, gy, b, region, row_step, shift);
+  h(1, 0) = h(0, 1), h(2, 0) = h(0, 2), h(2, 1) = h(1, 2);
+  const double det2 = h(0, 0) * h(1, 1) - h(0, 1) * h(0, 1);
+  if (!(det2 > 1e-9 * (h(0, 0) + h(1, 1)) * (h(0, 0) + h(1, 1)))) return false;
+  cv::Matx33d h_inv;
+  if (with_angle && !(cv::invert(h, h_inv, cv::DECOMP_CHOLESKY) > 0)) return false;
+  const double half_diagonal = std::hypot(region.width, region.height) / 2;
+  for (int it = 0, n = with_angle ? kTurnIterations : kShiftIterations; it < n; ++it) {
+    if (!Covers(a.size(), region, motion, centre)) return false;
+    const MatchSums m = SumsAt(a, gx, gy, b, region, row_step, motion, centre);
     if (!(m.mm > 0)) return false;
     const double gain = m.am / m.mm;
-    // sum grad a (a - gain m)
-    const double ex = gxa - gain * m.gxm, ey = gya - gain * m.gym;
-    const cv::Point2d step((hyy * ex - hxy * ey) / det, (hxx * ey - hxy * ex) / det);
-    shift += step;  // b(x + shift + step) ~ a(x)
-    if (std::hypot(step.x, step.y) < kRefineStopPx) break;
+    const cv::Vec3d e(ja[0] - gain * m.jm[0], ja[1] - gain * m.jm[1], ja[2] - gain * m.jm[2]);  // sum J (a - g m)
+    const cv::Vec3d step = with_angle ? cv::Vec3d(h_inv * e)
+                                      : cv::Vec3d((h(1, 1) * e[0] - h(0, 1) * e[1]) / det2,
+                                                  (h(0, 0) * e[1] - h(0, 1) * e[0]) / det2, 0.0);
+    // b at the moved place ~ a: the step adds to the motion.
+    motion.shift += cv::Point2d(step[0], step[1]);
+    motion.angle += step[2];
+    if (std::hypot(step[0], step[1]) + std::abs(step[2]) * half_diagonal < kRefineStopPx) break;
   }
-  return Covers(a.size(), region, shift);
+  return Covers(a.size(), region, motion, centre);
+}
+
+// The halves' disagreement with a motion: each half's own shift, the turn kept, against the
+// motion's (at kWidthPx); negative when a half cannot be measured.
+double HalvesDisagreement(const cv::Mat& a, const cv::Mat& b, const cv::Mat& gx, const cv::Mat& gy, const cv::Rect& inner,
+                          cv::Point2d centre, const Motion& motion) {
+  const int w = inner.width / 2, h = inner.height / 2;
+  const cv::Rect halves[4] = {{inner.x, inner.y, w, inner.height}, {inner.x + w, inner.y, inner.width - w, inner.height},
+                              {inner.x, inner.y, inner.width, h}, {inner.x, inner.y + h, inner.width, inner.height - h}};
+  double disagreement = 0.0;
+  for (const cv::Rect& half : halves) {
+    Motion m = motion;
+    if (!RefineMotion(a, b, gx, gy, half, kHalvesRowStep, false, centre, m)) return -1.0;
+    disagreement = std::max(disagreement, std::hypot(m.shift.x - motion.shift.x, m.shift.y - motion.shift.y));
+  }
+  return disagreement;
 }
 
 }  // namespace
@@ -266,35 +346,58 @@ TextureAlignment EstimateTextureShift(const cv::Mat& laser_bgr, const cv::Mat& t
   if (!(result.response >= options.min_response) || inner.empty()) return TextureAlignment{};
   cv::Mat gx, gy;
   CentralDifferences(a, gx, gy);
-  if (!RefineShift(a, b, gx, gy, inner, 1, shift)) return TextureAlignment{};
+  const cv::Point2d centre((a.cols - 1) / 2.0, (a.rows - 1) / 2.0);
+  Motion motion{shift, 0.0};
+  if (!RefineMotion(a, b, gx, gy, inner, 1, false, centre, motion)) return TextureAlignment{};
   // Where the photos show different things (a lit wall beside an object of its shade under the
   // ambient light, laser light left in the gaps, the flash's shading) the shift fits those in
   // part, and the halves of the photos disagree on it: the estimate is only as good as that.
-  const int w = inner.width / 2, h = inner.height / 2;
-  const cv::Rect halves[4] = {{inner.x, inner.y, w, inner.height}, {inner.x + w, inner.y, inner.width - w, inner.height},
-                              {inner.x, inner.y, inner.width, h}, {inner.x, inner.y + h, inner.width, inner.height - h}};
-  double disagreement = 0.0;
-  for (const cv::Rect& half : halves) {
-    cv::Point2d s = shift;
-    if (!RefineShift(a, b, gx, gy, half, kHalvesRowStep, s)) return TextureAlignment{};
-    disagreement = std::max(disagreement, std::hypot(s.x - shift.x, s.y - shift.y));
+  double disagreement = HalvesDisagreement(a, b, gx, gy, inner, centre, motion);
+  if (disagreement < 0) return TextureAlignment{};
+  const double scale = static_cast<double>(laser_bgr.cols) / a.cols;
+  // A turn about the lens's axis shows as halves that disagree (each half's shift is the
+  // turn's at the half's structure). The turn is fitted too, and kept only where it moves the
+  // photo's corners by min_shift_px and by kSignificance times the disagreement that remains,
+  // and takes kTurnExplains of the disagreement away: a free turn also fits some of what the
+  // photos do not share (before a grey wall it took a pot's shift 2.6 px off, and it turned two
+  // real photos of one scene by 0.026 degrees, 0.5 px at their corners, where the halves still
+  // disagreed by 0.27 px).
+  if (options.turn && disagreement * scale >= kTryTurnPx) {
+    Motion turned = motion;
+    if (RefineMotion(a, b, gx, gy, inner, 1, true, centre, turned) && std::abs(turned.angle) <= kMaxTurnRad) {
+      const double turned_disagreement = HalvesDisagreement(a, b, gx, gy, inner, centre, turned);
+      const double corner_move_px = std::abs(turned.angle) * std::hypot(laser_bgr.cols, laser_bgr.rows) / 2;
+      if (turned_disagreement >= 0 &&
+          corner_move_px >= std::max(options.min_shift_px, kSignificance * turned_disagreement * scale) &&
+          turned_disagreement <= (1 - kTurnExplains) * disagreement) {
+        motion = turned;
+        disagreement = turned_disagreement;
+      }
+    }
   }
-  const double sx = static_cast<double>(laser_bgr.cols) / a.cols, sy = static_cast<double>(laser_bgr.rows) / a.rows;
-  const cv::Point2d shift_px(shift.x * sx, shift.y * sy);
-  const double length = std::hypot(shift_px.x, shift_px.y);
-  if (!std::isfinite(length) || length > options.max_shift_fraction * laser_bgr.cols) return TextureAlignment{};
+  // To photo pixels: the centres correspond, and one scale serves both axes (the small image
+  // keeps the photo's aspect to a row).
+  const cv::Point2d shift_px = motion.shift * scale;
+  // The largest distance a pixel of the photo moves.
+  const double reach = std::hypot(shift_px.x, shift_px.y) +
+                       std::abs(motion.angle) * std::hypot(laser_bgr.cols, laser_bgr.rows) / 2;
+  if (!std::isfinite(reach) || reach > options.max_shift_fraction * laser_bgr.cols) return TextureAlignment{};
   result.shift_px = shift_px;
-  result.disagreement_px = disagreement * std::max(sx, sy);
+  result.turn_deg = motion.angle * 180.0 / M_PI;
+  result.disagreement_px = disagreement * scale;
   result.measured = true;
-  result.applied = length >= std::max(options.min_shift_px, kSignificance * result.disagreement_px);
+  result.applied = reach >= std::max(options.min_shift_px, kSignificance * result.disagreement_px);
   return result;
 }
 
 cv::Mat AlignedTexture(const cv::Mat& texture_bgr, const TextureAlignment& alignment) {
   if (!alignment.applied || texture_bgr.empty()) return texture_bgr;
-  const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, alignment.shift_px.x, 0, 1, alignment.shift_px.y);
+  // The texture photo's place of the laser photo's pixel x: R (x - c) + c + shift.
+  const double angle = alignment.turn_deg * M_PI / 180.0, cs = std::cos(angle), sn = std::sin(angle);
+  const double cx = (texture_bgr.cols - 1) / 2.0, cy = (texture_bgr.rows - 1) / 2.0;
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << cs, -sn, cx - cs * cx + sn * cy + alignment.shift_px.x,  //
+                     sn, cs, cy - sn * cx - cs * cy + alignment.shift_px.y);
   cv::Mat aligned;
-  // The texture photo's pixel (u, v) + shift is the laser photo's (u, v): sampled there.
   cv::warpAffine(texture_bgr, aligned, m, texture_bgr.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                  cv::BORDER_REPLICATE);
   return aligned;

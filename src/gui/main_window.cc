@@ -871,10 +871,16 @@ void MainWindow::UpdateSummary() {
                 .arg(r.photo_size.height);
   }
   if (r.texture_alignment.applied) {
-    html += tr("<p>The texture photo was moved by (%1, %2) px onto the laser photo: the camera shifted "
-               "between the shots (uncertain to %3 px).</p>")
+    // Moved back: by minus the shift and the turn; y points down, so a positive turn is clockwise.
+    const double back_deg = -r.texture_alignment.turn_deg;
+    const QString turn = back_deg == 0.0 ? QString()
+                         : back_deg > 0  ? tr(" and turned %1 degrees clockwise").arg(back_deg, 0, 'f', 3)
+                                         : tr(" and turned %1 degrees counter-clockwise").arg(-back_deg, 0, 'f', 3);
+    html += tr("<p>The texture photo was moved by (%1, %2) px%3 onto the laser photo: the camera moved "
+               "between the shots (uncertain to %4 px).</p>")
                 .arg(-r.texture_alignment.shift_px.x, 0, 'f', 2)
                 .arg(-r.texture_alignment.shift_px.y, 0, 'f', 2)
+                .arg(turn)
                 .arg(r.texture_alignment.disagreement_px, 0, 'f', 2);
   }
   if (r.texture_alignment.measured && !r.texture_alignment.applied &&

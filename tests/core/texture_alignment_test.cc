@@ -56,6 +56,49 @@ TEST(TextureAlignment, RecoversTheShiftOfACameraThatTurnedBetweenTheShots) {
   }
 }
 
+// Mean grey-level difference of two photos over the object's pixels.
+double ObjectMismatch(const cv::Mat& a, const cv::Mat& b, const cv::Mat& object_mask) {
+  cv::Mat difference, grey;
+  cv::absdiff(a, b, difference);
+  cv::cvtColor(difference, grey, cv::COLOR_BGR2GRAY);
+  return cv::mean(grey, object_mask)[0];
+}
+
+// The camera also turned about its lens's axis between the shots: the texture photo is the
+// shaken one turned about its centre (cv::getRotationMatrix2D's counter-clockwise degrees,
+// which take x towards -y: a turn of -deg in TextureAlignment's terms).
+TEST(TextureAlignment, FindsATurnAboutTheLensAxisWhereTheHalvesNeedIt) {
+  const auto head = sim::MakeScene("head");
+  const ShakenPair still = RenderShakenPair(*head, "realistic", 1, {0, 0});
+  const ShakenPair shaken = RenderShakenPair(*head, "realistic", 1, {3, 2});
+  for (const double deg : {0.3, 1.0}) {
+    const cv::Mat turn = cv::getRotationMatrix2D(cv::Point2f(319.5f, 239.5f), deg, 1.0);
+    cv::Mat turned;
+    cv::warpAffine(shaken.texture_bgr, turned, turn, shaken.texture_bgr.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    TextureAlignmentOptions shift_only;
+    shift_only.turn = false;
+    const TextureAlignment with = EstimateTextureShift(shaken.shot.laser_bgr, turned, 2, {});
+    const TextureAlignment without = EstimateTextureShift(shaken.shot.laser_bgr, turned, 2, shift_only);
+    const double off_with = ObjectMismatch(AlignedTexture(turned, with), still.texture_bgr, still.shot.object_mask);
+    const double off_without = ObjectMismatch(AlignedTexture(turned, without), still.texture_bgr, still.shot.object_mask);
+    std::printf("turned %.1f deg: found %.3f deg, shift (%.2f, %.2f), halves within %.2f px (shift alone: %.2f px); "
+                "texture off by %.2f grey levels (shift alone: %.2f)\n",
+                deg, with.turn_deg, with.shift_px.x, with.shift_px.y, with.disagreement_px, without.disagreement_px,
+                off_with, off_without);
+    EXPECT_TRUE(with.applied && without.applied) << deg;
+    EXPECT_LT(std::hypot(with.shift_px.x - 3, with.shift_px.y - 2), 0.15) << deg;
+    if (deg < 0.5) {
+      // A small turn leaves the halves within reach of the shift alone: no turn is fitted.
+      EXPECT_EQ(with.turn_deg, 0.0);
+    } else {
+      // Measured: -1.015 degrees; the texture 1.32 grey levels off against 2.78 by the shift alone.
+      EXPECT_NEAR(with.turn_deg, -deg, 0.05);
+      EXPECT_LT(off_with, 0.6 * off_without);
+      EXPECT_LT(with.disagreement_px, 0.6 * without.disagreement_px);
+    }
+  }
+}
+
 TEST(TextureAlignment, LeavesPhotosTakenWithoutAShiftAlone) {
   for (const char* name : {"sphere", "head", "pot", "tilted-plane"}) {
     const auto scene = sim::MakeScene(name);
@@ -104,6 +147,32 @@ TEST(TextureAlignment, TheAlignedPhotoShowsAtEachPixelWhatTheLaserPhotoShows) {
   const cv::Mat aligned = AlignedTexture(texture, a);
   const cv::Rect inner(10, 10, 300, 220);
   EXPECT_EQ(cv::norm(aligned(inner), photo(inner), cv::NORM_INF), 0.0);
+}
+
+TEST(TextureAlignment, TheAlignedPhotoIsTurnedBackAboutItsCentre) {
+  cv::Mat photo(240, 320, CV_8UC3);
+  cv::randu(photo, 0, 255);
+  cv::GaussianBlur(photo, photo, cv::Size(0, 0), 3.0);
+  // The texture photo shows the laser photo's pixel x at R(turn) (x - c) + c + shift.
+  const double turn_deg = 1.5;
+  const cv::Point2d shift(2.0, -1.0);
+  const double t = turn_deg * M_PI / 180, cx = 159.5, cy = 119.5;
+  const cv::Mat forward = (cv::Mat_<double>(2, 3) << std::cos(t), -std::sin(t),
+                           cx - std::cos(t) * cx + std::sin(t) * cy + shift.x, std::sin(t), std::cos(t),
+                           cy - std::sin(t) * cx - std::cos(t) * cy + shift.y);
+  cv::Mat inverse, texture;
+  cv::invertAffineTransform(forward, inverse);
+  // texture(R (x - c) + c + shift) = photo(x): texture(y) = photo(inverse y).
+  cv::warpAffine(photo, texture, inverse, photo.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+  TextureAlignment a;
+  a.shift_px = shift;
+  a.turn_deg = turn_deg;
+  a.measured = a.applied = true;
+  const cv::Mat aligned = AlignedTexture(texture, a);
+  const cv::Rect inner(20, 20, 280, 200);
+  cv::Mat difference;
+  cv::absdiff(aligned(inner), photo(inner), difference);
+  EXPECT_LT(cv::mean(difference)[0], 1.0);  // two bilinear resamplings of a smooth image
 }
 
 TEST(TextureAlignment, OptionsAreChecked) {

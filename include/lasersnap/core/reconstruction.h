@@ -557,25 +557,30 @@ struct TextureAlignmentOptions {
   double min_response = 0.1;
   double min_shift_px = 0.3;          // smaller shifts are left alone (photo pixels)
   double max_shift_fraction = 0.05;   // of the photo's width: larger ones are not a shake
+  // Also the turn about the lens's axis (about the photo's centre), up to 3 degrees, where it
+  // explains why the photo's halves disagree on the shift.
+  bool turn = true;
   void Check() const;  // throws Error(kUsage) for nonsense values
 };
 
 struct TextureAlignment {
-  // Where the texture photo shows what the laser photo shows at a pixel: that pixel plus
-  // shift_px (photo pixels).
+  // Where the texture photo shows what the laser photo shows at pixel x: R(turn) (x - c) + c +
+  // shift_px, c the photo's centre (photo pixels, degrees; y down, a positive turn takes x
+  // towards y).
   cv::Point2d shift_px;
+  double turn_deg = 0.0;
   double response = 0.0;  // the phase correlation's peak, 0-1
   // How far the shifts of the photos' left, right, top and bottom halves lie from shift_px
-  // (photo pixels, the largest): the estimate's uncertainty. The shift is applied only when it
-  // is at least twice this and at least min_shift_px.
+  // (photo pixels, the largest): the estimate's uncertainty. The motion is applied only when it
+  // moves some pixel at least twice this and at least min_shift_px.
   double disagreement_px = 0.0;
   bool measured = false;  // the photos shared enough to tell; else everything here is zero
-  bool applied = false;   // the texture photo was moved by -shift_px
+  bool applied = false;   // the texture photo was moved back by that motion
 };
 
 // The texture photo's shift against the laser photo (both CV_8UC3 BGR, one size); applied only
 // when the options accept it. Estimated on copies at most 320 px wide (area averaged): phase
-// correlation for the whole shift, Lucas-Kanade steps for its fraction; scaled up.
+// correlation for the whole shift, Lucas-Kanade steps for its fraction (and the turn); scaled up.
 TextureAlignment EstimateTextureShift(const cv::Mat& laser_bgr, const cv::Mat& texture_bgr, int laser_channel,
                                       const TextureAlignmentOptions& options);
 // The texture photo moved onto the laser photo (bilinear, the edges replicated); the photo
