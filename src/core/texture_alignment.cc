@@ -26,7 +26,10 @@ constexpr int kLineOpeningPx = 7;  // at 640 px
 constexpr double kLogOffset = 4.0;  // grey levels: the velvet's noise stays noise in the logarithm
 constexpr int kHalvesRowStep = 2;  // the halves' shifts measure the estimate's spread: every 2nd row will do
 constexpr double kMaxTurnRad = 3.0 * M_PI / 180;  // more is not a shake
-constexpr double kTryTurnPx = 0.5;     // halves' disagreement (photo pixels) from which a turn is fitted
+// Halves' disagreement from which a turn is fitted (pixels at kWidthPx: 0.5 px of a 640-px
+// photo). Without a turn it is 0.04-0.25 before black velvet (so the turn is seldom tried
+// there) and up to 0.8 before lit walls (tried, and on the sweep never kept).
+constexpr double kTryTurnPx = 0.25;
 constexpr double kTurnExplains = 0.4;  // share of the halves' disagreement a kept turn takes away
 // Gauss-Newton steps at most: the shift converges in 3-6; the turn, whose derivative from a's
 // gradient alone is rougher, by about a third per step (40 took a pot's 1-degree turn from
@@ -362,7 +365,7 @@ TextureAlignment EstimateTextureShift(const cv::Mat& laser_bgr, const cv::Mat& t
   // photos do not share (before a grey wall it took a pot's shift 2.6 px off, and it turned two
   // real photos of one scene by 0.026 degrees, 0.5 px at their corners, where the halves still
   // disagreed by 0.27 px).
-  if (options.turn && disagreement * scale >= kTryTurnPx) {
+  if (options.turn && disagreement >= kTryTurnPx) {
     Motion turned = motion;
     if (RefineMotion(a, b, gx, gy, inner, 1, true, centre, turned) && std::abs(turned.angle) <= kMaxTurnRad) {
       const double turned_disagreement = HalvesDisagreement(a, b, gx, gy, inner, centre, turned);
