@@ -295,7 +295,7 @@ void MainWindow::BuildCentralTabs() {
     });
   };
   pixel_readout(laser_view_, &laser_bgr_);
-  pixel_readout(texture_view_, &texture_bgr_);
+  pixel_readout(texture_view_, &shown_texture_bgr_);
 }
 
 void MainWindow::BuildDocks() {
@@ -547,7 +547,7 @@ bool MainWindow::OpenPair(const QString& laser_path, const QString& texture_path
   texture_bgr_ = texture;
   ClearResult();
   laser_view_->SetImage(MatToQImage(laser_bgr_));
-  texture_view_->SetImage(MatToQImage(texture_bgr_));
+  ShowTexture(texture_bgr_, TextureAlignment{});
   reset_view_on_next_mesh_ = true;
   tabs_->setCurrentIndex(kLaserTab);
   settings_.add_recent_pair({laser_path, texture_path});
@@ -759,6 +759,20 @@ void MainWindow::OnProgress(double fraction, const QString& stage) {
   progress_->setFormat(tr("%1  %p%").arg(stage));
 }
 
+void MainWindow::ShowTexture(const cv::Mat& texture_bgr, const TextureAlignment& alignment) {
+  // Set only when it changes: a new image fits the view to the window again.
+  if (texture_bgr.data == shown_texture_bgr_.data && texture_bgr.size() == shown_texture_bgr_.size() &&
+      texture_view_->HasImage() == !texture_bgr.empty()) {
+    return;
+  }
+  shown_texture_bgr_ = texture_bgr;
+  texture_view_->SetImage(MatToQImage(shown_texture_bgr_));
+  tabs_->setTabToolTip(kTextureTab, alignment.applied
+                                        ? tr("The texture photo moved onto the laser photo (the camera moved "
+                                             "between the shots), as the mesh uses it")
+                                        : tr("The texture photo as taken"));
+}
+
 void MainWindow::OnJobFinished(const JobOutcome& outcome) {
   last_outcome_ = outcome;
   if (closing_) return;
@@ -780,7 +794,11 @@ void MainWindow::OnJobFinished(const JobOutcome& outcome) {
     // A turntable cloud left the view in points mode: back to the user's mode.
     if (viewport_->render_mode() != CheckedRenderMode()) viewport_->SetRenderMode(CheckedRenderMode());
     UpdateOverlays();
-    viewport_->SetMesh(result_->mesh, texture_bgr_, reset_view_on_next_mesh_);
+    // The mesh's own texture: the texture photo moved onto the laser photo where the camera moved
+    // between the shots (ReconstructionResult::texture_alignment), else the photo itself.
+    const cv::Mat& mesh_texture = result_->mesh.texture_bgr.empty() ? texture_bgr_ : result_->mesh.texture_bgr;
+    viewport_->SetMesh(result_->mesh, mesh_texture, reset_view_on_next_mesh_);
+    ShowTexture(mesh_texture, result_->texture_alignment);
     reset_view_on_next_mesh_ = false;
     UpdateSummary();
     status_label_->setText(tr("%1 lines, %2 triangles in %3 ms%4")

@@ -77,6 +77,8 @@ class MainWindow : public QMainWindow {
   const ReconstructionOptions& options() const { return options_; }
   const cv::Mat& laser_image() const { return laser_bgr_; }
   const cv::Mat& texture_image() const { return texture_bgr_; }
+  // What the Texture Photo tab shows and the 3D view drapes: the mesh's texture once there is one.
+  const cv::Mat& shown_texture_image() const { return shown_texture_bgr_; }
   QString last_error() const { return last_error_; }
   QMessageBox* error_box() const { return error_box_; }
   CalibrationWizard* calibration_wizard() const { return wizard_; }
@@ -123,6 +125,7 @@ class MainWindow : public QMainWindow {
   void UpdateActions();
   void UpdateOverlays();
   void UpdateSummary();
+  void ShowTexture(const cv::Mat& texture_bgr, const TextureAlignment& alignment);
   void UpdateRigLabel();
   void ClearResult();
   void StartJob(JobKind kind);
@@ -143,6 +146,7 @@ class MainWindow : public QMainWindow {
   QString rig_path_;  // empty = built-in prototype rig
   QString laser_path_, texture_path_;
   cv::Mat laser_bgr_, texture_bgr_;
+  cv::Mat shown_texture_bgr_;  // what the Texture Photo tab shows: the photo, or the mesh's aligned texture
   ReconstructionOptions options_;
   std::shared_ptr<const ReconstructionResult> result_;
   // Extraction options the current result was made with (a "from labels" re-run reuses it).

@@ -643,6 +643,10 @@ class MainWindowTest : public QObject {
     QVERIFY(std::abs(outcome.result->texture_alignment.shift_px.y - 3) < 0.2);
     const QString summary = window_->parameters()->summary_label()->text();
     QVERIFY2(summary.contains(QStringLiteral("The texture photo was moved by (-")), qPrintable(summary));
+    // The Texture Photo tab and the 3D view show the moved photo, the one the mesh's texture
+    // coordinates point into, not the photo as taken.
+    QVERIFY(window_->shown_texture_image().data == outcome.result->mesh.texture_bgr.data);
+    QVERIFY(window_->shown_texture_image().data != window_->texture_image().data);
     // Unticked, the photo is taken as it is, and the whole run starts over.
     ParametersPanel* panel = window_->parameters();
     QVERIFY(panel->align_texture_box()->isChecked());
@@ -651,6 +655,7 @@ class MainWindowTest : public QObject {
     QCOMPARE(outcome.kind, JobKind::kFull);
     QVERIFY(!window_->result()->texture_alignment.applied);
     QVERIFY(!panel->summary_label()->text().contains(QStringLiteral("texture photo was moved")));
+    QVERIFY(window_->shown_texture_image().data == window_->texture_image().data);
     panel->align_texture_box()->setChecked(true);
     outcome = WaitForJob(window_.get(), spy);
     QVERIFY(window_->result()->texture_alignment.applied);
