@@ -17,12 +17,6 @@
 namespace lasersnap::cli {
 
 namespace {
-std::string FormatFixed(double value, int decimals) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
-}
-
 int ParseChannel(const std::string& name) {
   if (name == "red") return 2;
   if (name == "green") return 1;
@@ -132,19 +126,20 @@ int RunReconstruct(int argc, char** argv) {
                 result.peaks.image_size.width, result.peaks.image_size.height, result.photo_size.width,
                 result.photo_size.height);
   }
-  if (result.texture_alignment.applied) {
+  const TextureAlignment& shift = result.texture_alignment;
+  if (shift.applied) {
     // Moved back: by minus the shift and the turn; y points down, so a positive turn is clockwise.
-    const double back_deg = -result.texture_alignment.turn_deg;
-    const std::string turn = back_deg != 0.0 ? " and turned " + FormatFixed(std::abs(back_deg), 3) + " degrees " +
-                                                   (back_deg > 0 ? "clockwise" : "counter-clockwise")
-                                             : "";
+    const double back_deg = -shift.turn_deg;
+    char turn[64] = "";
+    if (back_deg != 0.0) {
+      std::snprintf(turn, sizeof turn, " and turned %.3f degrees %s", std::abs(back_deg),
+                    back_deg > 0 ? "clockwise" : "counter-clockwise");
+    }
     std::printf("the texture photo was moved by (%.2f, %.2f) px%s onto the laser photo (the camera moved "
                 "between the shots; uncertain to %.2f px)\n",
-                -result.texture_alignment.shift_px.x, -result.texture_alignment.shift_px.y, turn.c_str(),
-                result.texture_alignment.disagreement_px);
+                -shift.shift_px.x, -shift.shift_px.y, turn, shift.disagreement_px);
   }
-  const TextureAlignment& shift = result.texture_alignment;
-  if (shift.measured && !shift.applied && std::hypot(shift.shift_px.x, shift.shift_px.y) >= options.alignment.min_shift_px) {
+  if (shift.LeftAsUncertain(options.alignment)) {
     std::printf("the texture photo seems shifted by (%.2f, %.2f) px against the laser photo, but the photos' "
                 "halves disagree by %.2f px: left as it is (its texture may sit off the geometry; "
                 "a tripod keeps the two shots together)\n",

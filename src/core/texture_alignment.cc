@@ -18,6 +18,10 @@ void TextureAlignmentOptions::Check() const {
   }
 }
 
+bool TextureAlignment::LeftAsUncertain(const TextureAlignmentOptions& options) const {
+  return measured && !applied && std::hypot(shift_px.x, shift_px.y) >= options.min_shift_px;
+}
+
 namespace {
 
 constexpr int kWidthPx = 320;  // the widest image the shift is estimated on
@@ -94,7 +98,8 @@ cv::Mat AlignmentImage(const cv::Mat& bgr, int laser_channel) {
 // each frequency's magnitude set to one, transformed back, peaks where b shows what a shows,
 // a shift d (b(x + d) = a(x)); sub-pixel by the centroid of the 5x5 values around the peak,
 // their sum the response (cv::phaseCorrelate's definitions). The two forward transforms run on
-// two cores: cv::phaseCorrelate took 2.1 ms at 320 x 240 on one.
+// two cores: 0.31 ms at 160 x 120. cv::phaseCorrelate, given the same images and window, took as
+// long and returned shifts 3-5 px off on these band-passed images, with negative responses.
 cv::Point2d PhaseCorrelate(const cv::Mat& a, const cv::Mat& b, double* response) {
   cv::Mat window;
   cv::createHanningWindow(window, a.size(), CV_32F);

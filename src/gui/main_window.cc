@@ -27,7 +27,6 @@
 #include <QVBoxLayout>
 
 #include <algorithm>
-#include <cmath>
 #include <exception>
 
 #include "calibration_wizard.h"
@@ -901,8 +900,7 @@ void MainWindow::UpdateSummary() {
                 .arg(turn)
                 .arg(r.texture_alignment.disagreement_px, 0, 'f', 2);
   }
-  if (r.texture_alignment.measured && !r.texture_alignment.applied &&
-      std::hypot(r.texture_alignment.shift_px.x, r.texture_alignment.shift_px.y) >= options_.alignment.min_shift_px) {
+  if (r.texture_alignment.LeftAsUncertain(options_.alignment)) {
     html += tr("<p>The texture photo seems shifted by (%1, %2) px against the laser photo, but the photos' "
                "halves disagree by %3 px: it was left as it is, and its texture may sit off the geometry.</p>")
                 .arg(r.texture_alignment.shift_px.x, 0, 'f', 2)

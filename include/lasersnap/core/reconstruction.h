@@ -576,6 +576,9 @@ struct TextureAlignment {
   double disagreement_px = 0.0;
   bool measured = false;  // the photos shared enough to tell; else everything here is zero
   bool applied = false;   // the texture photo was moved back by that motion
+  // Measured, a shift of at least min_shift_px, yet not applied: too uncertain. The CLI and the
+  // studio tell the user, as the mesh's texture may then sit off its geometry.
+  bool LeftAsUncertain(const TextureAlignmentOptions& options) const;
 };
 
 // The texture photo's shift against the laser photo (both CV_8UC3 BGR, one size); applied only
